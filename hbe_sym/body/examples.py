@@ -1,0 +1,96 @@
+"""Small trees for tests, examples and inspection: all go through the same compiler.
+
+Each function returns a :class:`~hbe_sym.body.model.Model`; the numbers are textbook-style
+round values (uniform rods), not a subject.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model import BodySpec, Model, rot_xyz
+
+__all__ = ["pendulum", "double_pendulum", "two_link_arm", "planar_leg", "random_tree", "rod_inertia"]
+
+
+def rod_inertia(mass: float, length: float, radius: float = 0.02, axis: int = 2) -> np.ndarray:
+    """Inertia about the centre of a solid cylinder of given length along ``axis``."""
+    i_long = 0.5 * mass * radius**2
+    i_trans = mass * (3 * radius**2 + length**2) / 12.0
+    d = [i_trans] * 3
+    d[axis] = i_long
+    return np.diag(d)
+
+
+def pendulum(mass: float = 1.0, length: float = 1.0, axis: str = "rx") -> Model:
+    """A 1-DOF pendulum: a rod hanging from the world on one rotational coordinate."""
+    return Model.from_bodies([
+        BodySpec("rod", "world", "pivot", free=(axis,), mass=mass, com=(0, 0, -length / 2),
+                 inertia=rod_inertia(mass, length)),
+    ], name="pendulum")
+
+
+def double_pendulum(m1=1.0, m2=1.0, l1=1.0, l2=1.0) -> Model:
+    """Two rods in the y-z plane, both rotating about x."""
+    return Model.from_bodies([
+        BodySpec("link1", "world", "j1", free=("rx",), mass=m1, com=(0, 0, -l1 / 2), inertia=rod_inertia(m1, l1)),
+        BodySpec("link2", "link1", "j2", free=("rx",), joint_pos=(0, 0, -l1), mass=m2, com=(0, 0, -l2 / 2),
+                 inertia=rod_inertia(m2, l2)),
+    ], name="double_pendulum")
+
+
+def two_link_arm(m1=2.0, m2=1.5, l1=0.3, l2=0.35) -> Model:
+    """A 2-link arm: shoulder with three rotations, elbow with one (flexion about y)."""
+    return Model.from_bodies([
+        BodySpec("upper_arm", "world", "shoulder", free=("rx", "ry", "rz"), mass=m1, com=(0, 0, -l1 / 2),
+                 inertia=rod_inertia(m1, l1, 0.04)),
+        BodySpec("forearm", "upper_arm", "elbow", free=("ry",), joint_pos=(0, 0, -l1), mass=m2,
+                 com=(0, 0, -l2 / 2), inertia=rod_inertia(m2, l2, 0.035)),
+    ], name="two_link_arm")
+
+
+def planar_leg(thigh=(7.0, 0.42), shank=(3.3, 0.43), foot=(1.0, 0.2)) -> Model:
+    """A planar 3-segment leg in the sagittal (x-z) plane hanging from a fixed hip.
+
+    Hip, knee and ankle rotate about y; the knee also slides along its axis (tz), a passive
+    translation of the kind the full body has in every joint.
+    """
+    (mt, lt), (ms, ls), (mf, lf) = thigh, shank, foot
+    return Model.from_bodies([
+        BodySpec("thigh", "world", "hip", free=("ry",), mass=mt, com=(0, 0, -0.43 * lt),
+                 inertia=rod_inertia(mt, lt, 0.06)),
+        BodySpec("shank", "thigh", "knee", free=("tz", "ry"), joint_pos=(0, 0, -lt), mass=ms,
+                 com=(0, 0, -0.44 * ls), inertia=rod_inertia(ms, ls, 0.045)),
+        BodySpec("foot", "shank", "ankle", free=("ry",), joint_pos=(0, 0, -ls), mass=mf,
+                 com=(0.06, 0, -0.03), inertia=rod_inertia(mf, lf, 0.03, axis=0)),
+    ], name="planar_leg")
+
+
+def random_tree(nbody: int = 6, seed: int = 0, free: str = "mixed", root_free: bool = True) -> Model:
+    """A random tree with random valid inertias and placements (for identity tests).
+
+    ``free="all"`` gives every joint six coordinates; ``"mixed"`` draws a random non-empty
+    subset per joint.
+    """
+    rng = np.random.default_rng(seed)
+    suffixes = ("tx", "ty", "tz", "rx", "ry", "rz")
+    bodies = []
+    for i in range(nbody):
+        parent = "world" if i == 0 else f"b{rng.integers(0, i)}"
+        if free == "all" or (i == 0 and root_free):
+            fr = suffixes
+        else:
+            k = rng.integers(1, 7)
+            fr = tuple(sorted(rng.choice(6, size=k, replace=False)))
+            fr = tuple(suffixes[j] for j in fr)
+        m = rng.uniform(0.5, 5.0)
+        # principal moments satisfying the triangle inequality, random orientation
+        d = rng.uniform(0.02, 0.2, size=3)
+        d[2] = min(d[2], d[0] + d[1])
+        r = rot_xyz(*rng.uniform(-np.pi, np.pi, 3))
+        bodies.append(BodySpec(
+            f"b{i}", parent, f"j{i}", free=fr,
+            joint_pos=rng.uniform(-0.4, 0.4, 3) if i else (0, 0, 0),
+            joint_rot=rot_xyz(*rng.uniform(-1, 1, 3)),
+            mass=m, com=rng.uniform(-0.2, 0.2, 3), inertia=r @ np.diag(d) @ r.T))
+    return Model.from_bodies(bodies, name=f"random_tree_{nbody}_{seed}")

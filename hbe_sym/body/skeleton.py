@@ -1,0 +1,75 @@
+"""Topology of the default HBE skeleton (DESIGN.md, "The default body").
+
+45 rigid bodies, each on a full SE(3) joint: 270 coordinates, 135 rotational (active,
+muscle-driven) and 135 translational (passive visco-elastic; the root's three are free).
+The spine is 26 SE(3) joints from the sacrococcygeal joint to C0/C1 (Ivancevic,
+"Human–Robot Biodynamics", sec. 2.3: "a chain of 26 movable vertebral bodies").
+
+This module holds names and parent links only; the numbers (segment masses, inertias, joint
+placements, passive properties) come from :mod:`hbe_sym.body.subject`.
+"""
+
+from __future__ import annotations
+
+__all__ = ["SKELETON", "SPINE_JOINTS", "LUMBAR", "THORACIC", "CERVICAL", "SIDES", "LIMB_CHAIN",
+           "body_names", "parent_of", "joint_of"]
+
+#: vertebral bodies, caudal to cranial
+LUMBAR = ("L5", "L4", "L3", "L2", "L1")
+THORACIC = tuple(f"T{k}" for k in range(12, 0, -1))
+CERVICAL = tuple(f"C{k}" for k in range(7, 0, -1))
+SIDES = ("l", "r")
+
+#: per side: (body, parent, joint); the parent's "{s}" is filled with the side
+LIMB_CHAIN = (
+    ("clavicle", "T1", "sternoclavicular"),
+    ("scapula", "clavicle_{s}", "acromioclavicular"),
+    ("upper_arm", "scapula_{s}", "glenohumeral"),
+    ("forearm", "upper_arm_{s}", "elbow"),
+    ("hand", "forearm_{s}", "wrist"),
+    ("thigh", "pelvis", "hip"),
+    ("shank", "thigh_{s}", "knee"),
+    ("foot", "shank_{s}", "ankle"),
+    ("toes", "foot_{s}", "metatarsophalangeal"),
+)
+
+
+def _build():
+    rows = [("pelvis", "world", "pelvis"), ("coccyx", "pelvis", "sacrococcygeal")]
+    # lumbar: L5 on the sacrum (pelvis), then each level on the one below
+    below = "pelvis"
+    below_joint = "S1"
+    for v in LUMBAR:
+        rows.append((v, below, f"{v}_{below_joint}"))
+        below, below_joint = v, v
+    for v in THORACIC + CERVICAL:
+        rows.append((v, below, f"{v}_{below_joint}"))
+        below, below_joint = v, v
+    rows.append(("head", "C1", "C0_C1"))
+    for s in SIDES:
+        for body, parent, joint in LIMB_CHAIN:
+            rows.append((f"{body}_{s}", parent.format(s=s), f"{joint}_{s}"))
+    return tuple(rows)
+
+
+#: (body, parent, joint) rows in topological order
+SKELETON = _build()
+#: the 26 spinal joints, caudal to cranial
+SPINE_JOINTS = tuple(j for b, p, j in SKELETON
+                     if b in ("coccyx", "head") or b in LUMBAR + THORACIC + CERVICAL)
+
+
+def body_names() -> tuple:
+    return tuple(b for b, _, _ in SKELETON)
+
+
+def parent_of(body: str) -> str:
+    return {b: p for b, p, _ in SKELETON}[body]
+
+
+def joint_of(body: str) -> str:
+    return {b: j for b, _, j in SKELETON}[body]
+
+
+assert len(SKELETON) == 45, len(SKELETON)
+assert len(SPINE_JOINTS) == 26, len(SPINE_JOINTS)
