@@ -85,8 +85,8 @@ def random_tree(nbody: int = 6, seed: int = 0, free: str = "mixed", root_free: b
             fr = tuple(suffixes[j] for j in fr)
         m = rng.uniform(0.5, 5.0)
         # principal moments satisfying the triangle inequality, random orientation
-        d = rng.uniform(0.02, 0.2, size=3)
-        d[2] = min(d[2], d[0] + d[1])
+        d = np.sort(rng.uniform(0.02, 0.2, size=3))
+        d[2] = min(d[2], 0.99 * (d[0] + d[1]))
         r = rot_xyz(*rng.uniform(-np.pi, np.pi, 3))
         bodies.append(BodySpec(
             f"b{i}", parent, f"j{i}", free=fr,
