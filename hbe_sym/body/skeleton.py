@@ -46,9 +46,11 @@ def _build():
         rows.append((v, below, f"{v}_{below_joint}"))
         below, below_joint = v, v
     rows.append(("head", "C1", "C0_C1"))
-    for s in SIDES:
-        for body, parent, joint in LIMB_CHAIN:
-            rows.append((f"{body}_{s}", parent.format(s=s), f"{joint}_{s}"))
+    # arms before legs, so that every subtree is a contiguous index range (depth-first order)
+    for chain in (LIMB_CHAIN[:5], LIMB_CHAIN[5:]):
+        for s in SIDES:
+            for body, parent, joint in chain:
+                rows.append((f"{body}_{s}", parent.format(s=s), f"{joint}_{s}"))
     return tuple(rows)
 
 

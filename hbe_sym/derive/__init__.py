@@ -1,0 +1,7 @@
+"""Symbolic mechanics on SE(3) trees: kinematics, dynamics, energies (generic over scalars)."""
+
+from .dynamics import (Params, aba, body_velocities, com_position, crba, forward_kinematics,
+                       hamiltonian, kinetic_energy, lagrangian, momentum, potential_energy, rnea)
+
+__all__ = ["Params", "aba", "body_velocities", "com_position", "crba", "forward_kinematics",
+           "hamiltonian", "kinetic_energy", "lagrangian", "momentum", "potential_energy", "rnea"]

@@ -1,0 +1,427 @@
+"""Rigid-body algorithms on SE(3) trees, written once for every scalar type.
+
+The same code evaluates numbers (the reference), builds sympy equations and builds CasADi
+graphs for code generation. Each algorithm unrolls over the tree at call time, so what it
+emits has the tree's structure: locked coordinates vanish, and a full 6-DOF joint transmits
+no articulated inertia to its parent (Featherstone's I − U D⁻¹ Uᵀ is zero when S is square),
+so forward dynamics decouples body by body.
+
+Algorithms (Featherstone, "Rigid Body Dynamics Algorithms", 2008): forward kinematics,
+RNEA (Table 5.1), CRBA (Table 6.2), ABA (Table 7.1), kinetic and potential energy, the
+Lagrangian L = T − V and the Hamiltonian H(q, p) = ½ pᵀ M⁻¹ p + V.
+
+All functions take a :class:`~hbe_sym.body.model.Model` for the topology and an optional
+parameter vector ``params`` (the layout of :meth:`Model.param_vector`; symbols for a compiled
+function, the model's own numbers when omitted).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from ..backend import Backend, backend_of, get_backend
+from . import joint as jt
+from . import spatial as sp
+
+__all__ = ["Params", "forward_kinematics", "rnea", "crba", "aba", "kinetic_energy",
+           "potential_energy", "lagrangian", "hamiltonian", "momentum", "body_velocities",
+           "com_position", "spd_solve"]
+
+
+class Params:
+    """Read access to a parameter vector in :meth:`Model.param_vector` layout."""
+
+    def __init__(self, model, params: Sequence[Any] | None = None):
+        self.model = model
+        self.p = list(model.param_vector()) if params is None else list(params)
+        if len(self.p) != model.nparam:
+            raise ValueError(f"parameter vector has {len(self.p)} entries, model needs {model.nparam}")
+        self.nb = model.nbody
+
+    def mass(self, i):
+        return self.p[10 * i]
+
+    def com(self, i):
+        return self.p[10 * i + 1: 10 * i + 4]
+
+    def inertia_com(self, i):
+        xx, yy, zz, xy, xz, yz = self.p[10 * i + 4: 10 * i + 10]
+        return [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+
+    def inertia(self, i):
+        """(m, h, I_origin) of body i in its own frame."""
+        return sp.inertia_from_com(self.mass(i), self.com(i), self.inertia_com(i))
+
+    def jpos(self, i):
+        o = 10 * self.nb + 12 * i
+        return self.p[o: o + 3]
+
+    def jrot(self, i):
+        o = 10 * self.nb + 12 * i + 3
+        r = self.p[o: o + 9]
+        return [r[0:3], r[3:6], r[6:9]]
+
+    @property
+    def gravity(self):
+        return self.p[22 * self.nb: 22 * self.nb + 3]
+
+
+def _setup(model, q, v, params, bk):
+    P = params if isinstance(params, Params) else Params(model, params)
+    q, v = list(q), (None if v is None else list(v))
+    if len(q) != model.nq:
+        raise ValueError(f"q has {len(q)} entries, model has nq = {model.nq}")
+    if v is not None and len(v) != model.nv:
+        raise ValueError(f"v has {len(v)} entries, model has nv = {model.nv}")
+    if bk is None:
+        bk = backend_of(*(q + (v or []) + P.p))
+    return P, q, v, get_backend(bk)
+
+
+def _joints(model, P, q, v, bk):
+    zeros = [0.0] * 6
+    out = []
+    for i in range(model.nbody):
+        q6 = model.joint_q(i, q)
+        v6 = zeros if v is None else model.joint_q(i, v)
+        out.append(jt.calc(bk, q6, v6, model.joint_dofmask[i], P.jpos(i), P.jrot(i)))
+    return out
+
+
+def forward_kinematics(model, q, params=None, bk: Backend | str | None = None):
+    """World placements oMi = (R, p) of every body, a list of (R, p)."""
+    P, q, _, bk = _setup(model, q, None, params, bk)
+    js = _joints(model, P, q, None, bk)
+    out = []
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        out.append((jd.R, jd.p) if par < 0 else sp.compose(*out[par], jd.R, jd.p))
+    return out
+
+
+def com_position(model, q, params=None, bk=None):
+    """Whole-body centre of mass in the world frame, a 3-list."""
+    P = params if isinstance(params, Params) else Params(model, params)
+    poses = forward_kinematics(model, q, P, bk)
+    total = 0.0
+    acc = [0.0, 0.0, 0.0]
+    for i, (r, p) in enumerate(poses):
+        m = P.mass(i)
+        acc = sp.add(acc, sp.scale(m, sp.add(sp.mv(r, P.com(i)), p)))
+        total = total + m
+    return [x / total for x in acc]
+
+
+def body_velocities(model, q, v, params=None, bk=None):
+    """Spatial velocity of every body (body frame, body origin) and the joint data."""
+    P, q, v, bk = _setup(model, q, v, params, bk)
+    js = _joints(model, P, q, v, bk)
+    vel = []
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
+        vel.append(sp.add(vp, jd.vJ))
+    return vel, js, P
+
+
+def rnea(model, q, v, a, params=None, bk=None, gravity: bool = True, f_ext=None) -> list:
+    """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) − Σ Jᵀ f_ext (Featherstone Table 5.1).
+
+    Parameters
+    ----------
+    q, v, a : (nv,) coordinates, rates, accelerations.
+    gravity : include the model's gravity.
+    f_ext : optional list (nbody) of external wrenches on each body, body frame at the body
+        origin (force first), or None.
+
+    Returns
+    -------
+    tau : list (nv,) of generalized forces, in coordinate order.
+    """
+    P, q, v, bk = _setup(model, q, v, params, bk)
+    a = list(a)
+    js = _joints(model, P, q, v, bk)
+    nb = model.nbody
+    vel, acc, force = [None] * nb, [None] * nb, [None] * nb
+    g = P.gravity
+    # forward pass: velocities, accelerations, body wrenches
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        if par < 0:
+            vp = [0.0] * 6
+            ap = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
+            ap = sp.motion_to_child(jd.R, jd.p, ap)
+        else:
+            vp = sp.motion_to_child(jd.R, jd.p, vel[par])
+            ap = sp.motion_to_child(jd.R, jd.p, acc[par])
+        vi = sp.add(vp, jd.vJ)
+        qa = model.joint_q(i, a)
+        sa = [0.0] * 6
+        k = 0
+        for c, free in enumerate(jd.mask):
+            if free:
+                sa = sp.add(sa, sp.scale(qa[c], jd.S[k]))
+                k += 1
+        ai = sp.add(sp.add(ap, sa), sp.add(jd.cJ, sp.motion_cross(vi, jd.vJ)))
+        inertia = P.inertia(i)
+        fi = sp.add(sp.inertia_apply(inertia, ai), sp.force_cross(vi, sp.inertia_apply(inertia, vi)))
+        if f_ext is not None and f_ext[i] is not None:
+            fi = sp.sub(fi, f_ext[i])
+        vel[i], acc[i], force[i] = vi, ai, fi
+    # backward pass: project on the joint, pass the wrench to the parent
+    tau = [None] * model.nv
+    for i in range(nb - 1, -1, -1):
+        jd = js[i]
+        t = jd.St_force(force[i])
+        o = int(model.joint_qadr[i])
+        tau[o: o + len(t)] = t
+        par = int(model.body_parent[i])
+        if par >= 0:
+            force[par] = sp.add(force[par], sp.force_to_parent(jd.R, jd.p, force[i]))
+    return tau
+
+
+def crba(model, q, params=None, bk=None) -> list:
+    """Joint-space mass matrix M(q) by the composite-rigid-body algorithm (Table 6.2).
+
+    Returns nested rows (nv × nv); zero where two coordinates share no branch.
+    """
+    P, q, _, bk = _setup(model, q, None, params, bk)
+    js = _joints(model, P, q, None, bk)
+    nb, nv = model.nbody, model.nv
+    comp = [P.inertia(i) for i in range(nb)]
+    for i in range(nb - 1, 0, -1):
+        par = int(model.body_parent[i])
+        if par >= 0:
+            comp[par] = sp.inertia_add(comp[par], sp.inertia_to_parent(js[i].R, js[i].p, comp[i]))
+    M = [[0.0] * nv for _ in range(nv)]
+    for i in range(nb):
+        oi = int(model.joint_qadr[i])
+        # F = Ic_i S_i, walked up the ancestors as a force
+        F = [sp.inertia_apply(comp[i], s) for s in js[i].S]
+        j = i
+        while j >= 0:
+            oj = int(model.joint_qadr[j])
+            for c, f in enumerate(F):
+                col = js[j].St_force(f)
+                for r, val in enumerate(col):
+                    M[oj + r][oi + c] = val
+                    M[oi + c][oj + r] = val
+            par = int(model.body_parent[j])
+            if par >= 0:
+                F = [sp.force_to_parent(js[j].R, js[j].p, f) for f in F]
+            j = par
+    return M
+
+
+def spd_solve(D: list, b: list) -> list:
+    """Solve D x = b for a small symmetric positive-definite D by LDLᵀ (no pivoting, no sqrt)."""
+    n = len(b)
+    L = [[0.0] * n for _ in range(n)]
+    d = [0.0] * n
+    for j in range(n):
+        s = D[j][j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k] * d[k]
+        d[j] = s
+        L[j][j] = 1.0
+        for i in range(j + 1, n):
+            s = D[i][j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k] * d[k]
+            L[i][j] = s / d[j]
+    y = list(b)
+    for i in range(n):
+        for k in range(i):
+            y[i] = y[i] - L[i][k] * y[k]
+    z = [y[i] / d[i] for i in range(n)]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        s = z[i]
+        for k in range(i + 1, n):
+            s = s - L[k][i] * x[k]
+        x[i] = s
+    return x
+
+
+def _inertia6(inertia: tuple) -> list:
+    """6×6 rows of a rigid-body inertia (m, h, I) acting on [v, ω]."""
+    cols = []
+    for k in range(6):
+        e = [0.0] * 6
+        e[k] = 1.0
+        cols.append(sp.inertia_apply(inertia, e))
+    return [[cols[c][r] for c in range(6)] for r in range(6)]
+
+
+def _mat6_apply(M: list, x: list) -> list:
+    return [sum((M[r][c] * x[c] for c in range(6)), 0.0) for r in range(6)]
+
+
+def _rigid_inverse_apply(inertia_com: tuple, w: list) -> list:
+    """I⁻¹ w for a rigid body given as (m, c, I_c): the acceleration that a wrench produces.
+
+    α = I_c⁻¹ (n − c × f),  a = f / m + c × α  (the spatial inertia at the origin inverted
+    through the centre of mass).
+    """
+    m, c, ic = inertia_com
+    f, n = w[:3], w[3:]
+    alpha = spd_solve(ic, sp.sub(n, sp.cross(c, f)))
+    lin = sp.add([x / m for x in f], sp.cross(c, alpha))
+    return lin + alpha
+
+
+def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None) -> list:
+    """Forward dynamics a = M⁻¹ (τ − C v − g + Σ Jᵀ f_ext) by the articulated-body algorithm.
+
+    Follows Featherstone's Table 7.1 with two structural shortcuts that are exact:
+
+    * a full 6-DOF joint (S square, invertible) passes no articulated inertia to its
+      parent and passes the wrench S⁻ᵀ τ, and its body acceleration is I^A⁻¹ (S⁻ᵀ τ − p^A);
+    * when such a body has no partially locked child, I^A is its own rigid inertia, inverted
+      in closed form through the centre of mass.
+
+    So on the default skeleton (every joint full) the algorithm is body-by-body.
+
+    Returns
+    -------
+    list (nv,) of coordinate accelerations.
+    """
+    P, q, v, bk = _setup(model, q, v, params, bk)
+    tau = list(tau)
+    js = _joints(model, P, q, v, bk)
+    nb = model.nbody
+    g = P.gravity
+    vel, cbias = [None] * nb, [None] * nb
+    IA = [None] * nb  # articulated inertia (6x6 rows) or None while still rigid
+    pA = [None] * nb
+    # pass 1: velocities, bias accelerations and bias forces
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
+        vi = sp.add(vp, jd.vJ)
+        vel[i] = vi
+        cbias[i] = sp.add(jd.cJ, sp.motion_cross(vi, jd.vJ))
+        inertia = P.inertia(i)
+        pA[i] = sp.force_cross(vi, sp.inertia_apply(inertia, vi))
+        if f_ext is not None and f_ext[i] is not None:
+            pA[i] = sp.sub(pA[i], f_ext[i])
+    # pass 2: articulated inertias and bias forces, leaves to root
+    U, Dsolve, u = [None] * nb, [None] * nb, [None] * nb
+    for i in range(nb - 1, -1, -1):
+        jd = js[i]
+        par = int(model.body_parent[i])
+        o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
+        ti = tau[o: o + k]
+        if jd.full:
+            if par >= 0:
+                pa = jd.Sinv_T(ti)
+                pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
+            continue
+        Ia = IA[i] if IA[i] is not None else _inertia6(P.inertia(i))
+        Ui = [_mat6_apply(Ia, s) for s in jd.S]  # columns I^A S
+        D = [[sum((jd.S[r][c] * Ui[s][c] for c in range(6)), 0.0) for s in range(k)] for r in range(k)]
+        ui = sp.sub(ti, jd.St_force(pA[i]))
+        U[i], Dsolve[i], u[i] = Ui, D, ui
+        if par >= 0 and k > 0:
+            # I^a = I^A - U D^-1 U^T ; p^a = p^A + I^a c + U D^-1 u
+            Dinv_Ut = [spd_solve(D, [Ui[s][r] for s in range(k)]) for r in range(6)]  # rows r: D^-1 U^T e_r
+            Iaa = [[Ia[r][c] - sum((Ui[s][r] * Dinv_Ut[c][s] for s in range(k)), 0.0) for c in range(6)]
+                   for r in range(6)]
+            Dinv_u = spd_solve(D, ui)
+            pa = sp.add(sp.add(pA[i], _mat6_apply(Iaa, cbias[i])),
+                        [sum((Ui[s][r] * Dinv_u[s] for s in range(k)), 0.0) for r in range(6)])
+        elif par >= 0:
+            Iaa = Ia
+            pa = sp.add(pA[i], _mat6_apply(Ia, cbias[i]))
+        if par >= 0:
+            # transform to the parent: X^T I^a X (force_to_parent of I^a applied to motions from the parent)
+            cols = []
+            for e in range(6):
+                ev = [0.0] * 6
+                ev[e] = 1.0
+                m_child = sp.motion_to_child(jd.R, jd.p, ev)
+                cols.append(sp.force_to_parent(jd.R, jd.p, _mat6_apply(Iaa, m_child)))
+            Ip = [[cols[c][r] for c in range(6)] for r in range(6)]
+            base = IA[par] if IA[par] is not None else _inertia6(P.inertia(par))
+            IA[par] = [[base[r][c] + Ip[r][c] for c in range(6)] for r in range(6)]
+            pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
+    # pass 3: accelerations, root to leaves
+    acc = [None] * nb
+    qdd = [None] * model.nv
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
+        if par < 0:
+            a0 = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
+            ap = sp.motion_to_child(jd.R, jd.p, a0)
+        else:
+            ap = sp.motion_to_child(jd.R, jd.p, acc[par])
+        ai = sp.add(ap, cbias[i])
+        if jd.full:
+            w = sp.sub(jd.Sinv_T(tau[o: o + 6]), pA[i])
+            if IA[i] is None:
+                body_acc = _rigid_inverse_apply((P.mass(i), P.com(i), P.inertia_com(i)), w)
+            else:
+                Ia = IA[i]
+                body_acc = spd_solve(Ia, w)
+            qdd[o: o + 6] = jd.Sinv(sp.sub(body_acc, ai))
+            acc[i] = body_acc
+            continue
+        if k == 0:
+            acc[i] = ai
+            continue
+        Ui = U[i]
+        rhs = sp.sub(u[i], [sum((Ui[s][r] * ai[r] for r in range(6)), 0.0) for s in range(k)])
+        qi = spd_solve(Dsolve[i], rhs)
+        qdd[o: o + k] = qi
+        for s in range(k):
+            ai = sp.add(ai, sp.scale(qi[s], jd.S[s]))
+        acc[i] = ai
+    return qdd
+
+
+def kinetic_energy(model, q, v, params=None, bk=None):
+    """T = ½ Σ vᵢ · (Iᵢ vᵢ), body spatial velocities and inertias in body frames."""
+    vel, _, P = body_velocities(model, q, v, params, bk)
+    t = 0.0
+    for i, vi in enumerate(vel):
+        h = sp.inertia_apply(P.inertia(i), vi)
+        t = t + 0.5 * sum((a * b for a, b in zip(vi, h)), 0.0)
+    return t
+
+
+def momentum(model, q, v, params=None, bk=None) -> list:
+    """Total spatial momentum about the world origin, world axes (force ordering: L, N)."""
+    vel, js, P = body_velocities(model, q, v, params, bk)
+    poses = forward_kinematics(model, q, P, bk)
+    tot = [0.0] * 6
+    for i, vi in enumerate(vel):
+        r, p = poses[i]
+        tot = sp.add(tot, sp.force_to_parent(r, p, sp.inertia_apply(P.inertia(i), vi)))
+    return tot
+
+
+def potential_energy(model, q, params=None, bk=None):
+    """V = − Σ mᵢ g · cᵢ (world centre of mass of each body, the model's gravity)."""
+    P = params if isinstance(params, Params) else Params(model, params)
+    poses = forward_kinematics(model, q, P, bk)
+    g = P.gravity
+    V = 0.0
+    for i, (r, p) in enumerate(poses):
+        c = sp.add(sp.mv(r, P.com(i)), p)
+        V = V - P.mass(i) * sp.dot(g, c)
+    return V
+
+
+def lagrangian(model, q, v, params=None, bk=None):
+    """L = T − V."""
+    return kinetic_energy(model, q, v, params, bk) - potential_energy(model, q, params, bk)
+
+
+def hamiltonian(model, q, p, params=None, bk=None):
+    """H(q, p) = ½ pᵀ M(q)⁻¹ p + V(q), with M⁻¹ p from the ABA (no gravity, no rates)."""
+    qd = aba(model, q, None, p, params, bk, gravity=False)
+    t = 0.5 * sum((a * b for a, b in zip(p, qd)), 0.0)
+    return t + potential_energy(model, q, params, bk)
+
