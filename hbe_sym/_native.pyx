@@ -1,0 +1,154 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+"""Thin caller of generated C functions (CasADi's fixed signature).
+
+Every generated function has the signature
+
+    int f(const double** arg, double** res, long long* iw, double* w, int mem)
+
+(CasADi code generation; the caller owns all memory). A :class:`CFunction` holds one such
+function pointer, taken from a shared library loaded by :mod:`ctypes`, with its input and
+output sizes and its own work arrays, and calls it on numpy arrays with about a microsecond of
+overhead. Inputs may be batched: a 2-D input of shape (N, size) runs the function N times in
+C; 1-D inputs are broadcast over the batch.
+"""
+
+import numpy as np
+cimport numpy as cnp
+from libc.stdlib cimport malloc, free
+from libc.stdint cimport uintptr_t
+
+cnp.import_array()
+
+ctypedef int (*cfun_t)(const double** arg, double** res, long long* iw, double* w, int mem) noexcept nogil
+
+DEF MAXIO = 16
+
+
+cdef class CFunction:
+    """A generated C function with fixed sizes.
+
+    Parameters
+    ----------
+    address : int, the function's address in a loaded library.
+    name : str.  n_in_sizes, n_out_sizes : sequences of int (dense sizes of inputs/outputs).
+    sz_arg, sz_res, sz_iw, sz_w : work sizes reported by the generated ``<name>_work``.
+    """
+
+    cdef cfun_t f
+    cdef readonly str name
+    cdef readonly tuple in_sizes, out_sizes
+    cdef int n_in, n_out
+    cdef Py_ssize_t isz[MAXIO]
+    cdef Py_ssize_t osz[MAXIO]
+    cdef const double** arg
+    cdef double** res
+    cdef long long* iw
+    cdef double* w
+    cdef object owner  # keeps the library loaded
+
+    def __cinit__(self, uintptr_t address, str name, in_sizes, out_sizes,
+                  Py_ssize_t sz_arg, Py_ssize_t sz_res, Py_ssize_t sz_iw, Py_ssize_t sz_w, owner=None):
+        if address == 0:
+            raise ValueError(f"{name}: null function address")
+        if len(in_sizes) > MAXIO or len(out_sizes) > MAXIO:
+            raise ValueError(f"{name}: too many inputs/outputs")
+        self.f = <cfun_t> address
+        self.name = name
+        self.in_sizes = tuple(int(s) for s in in_sizes)
+        self.out_sizes = tuple(int(s) for s in out_sizes)
+        self.n_in = len(in_sizes)
+        self.n_out = len(out_sizes)
+        for k in range(self.n_in):
+            self.isz[k] = self.in_sizes[k]
+        for k in range(self.n_out):
+            self.osz[k] = self.out_sizes[k]
+        sz_arg = max(sz_arg, self.n_in)
+        sz_res = max(sz_res, self.n_out)
+        self.arg = <const double**> malloc(sizeof(double*) * sz_arg)
+        self.res = <double**> malloc(sizeof(double*) * sz_res)
+        self.iw = <long long*> malloc(sizeof(long long) * max(sz_iw, 1))
+        self.w = <double*> malloc(sizeof(double) * max(sz_w, 1))
+        if not self.arg or not self.res or not self.iw or not self.w:
+            raise MemoryError(name)
+        self.owner = owner
+
+    def __dealloc__(self):
+        free(self.arg)
+        free(self.res)
+        free(self.iw)
+        free(self.w)
+
+    def __repr__(self):
+        return f"CFunction({self.name!r}, in={self.in_sizes}, out={self.out_sizes})"
+
+    def __call__(self, *args):
+        """Evaluate; returns one array or a tuple of arrays (batched if any input is 2-D)."""
+        cdef int k, r
+        cdef Py_ssize_t n, batch = -1
+        cdef cnp.ndarray a
+        cdef list ins = []
+        cdef double* ip[MAXIO]
+        cdef Py_ssize_t istride[MAXIO]
+        cdef double* op[MAXIO]
+        if len(args) != self.n_in:
+            raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
+        for k in range(self.n_in):
+            a = np.ascontiguousarray(args[k], dtype=np.float64)
+            if a.ndim == 1:
+                if a.shape[0] != self.isz[k]:
+                    raise ValueError(f"{self.name}: input {k} has {a.shape[0]} entries, expected {self.isz[k]}")
+                istride[k] = 0
+            elif a.ndim == 2:
+                if a.shape[1] != self.isz[k]:
+                    raise ValueError(f"{self.name}: input {k} has rows of {a.shape[1]}, expected {self.isz[k]}")
+                if batch >= 0 and a.shape[0] != batch:
+                    raise ValueError(f"{self.name}: batch sizes {batch} and {a.shape[0]} disagree")
+                batch = a.shape[0]
+                istride[k] = self.isz[k]
+            else:
+                raise ValueError(f"{self.name}: input {k} must be 1-D or 2-D, got {a.ndim}-D")
+            ins.append(a)
+            ip[k] = <double*> cnp.PyArray_DATA(a)
+        cdef list outs = []
+        for r in range(self.n_out):
+            if batch >= 0:
+                a = np.empty((batch, self.osz[r]))
+            else:
+                a = np.empty(self.osz[r])
+            outs.append(a)
+            op[r] = <double*> cnp.PyArray_DATA(a)
+        cdef int status = 0
+        cdef Py_ssize_t nb = 1 if batch < 0 else batch
+        with nogil:
+            for n in range(nb):
+                for k in range(self.n_in):
+                    self.arg[k] = ip[k] + n * istride[k]
+                for r in range(self.n_out):
+                    self.res[r] = op[r] + (n * self.osz[r] if batch >= 0 else 0)
+                status = self.f(self.arg, self.res, self.iw, self.w, 0)
+                if status != 0:
+                    break
+        if status != 0:
+            raise RuntimeError(f"{self.name} returned error status {status}")
+        if self.n_out == 1:
+            return outs[0]
+        return tuple(outs)
+
+    def call_into(self, tuple args, tuple outs):
+        """Evaluate into preallocated 1-D float64 contiguous outputs (no allocation)."""
+        cdef int k
+        cdef cnp.ndarray a
+        if len(args) != self.n_in or len(outs) != self.n_out:
+            raise TypeError(f"{self.name}: wrong number of inputs or outputs")
+        for k in range(self.n_in):
+            a = args[k]
+            if a.dtype != np.float64 or not a.flags.c_contiguous or a.size != self.isz[k]:
+                raise ValueError(f"{self.name}: input {k} must be float64 contiguous of size {self.isz[k]}")
+            self.arg[k] = <const double*> cnp.PyArray_DATA(a)
+        for k in range(self.n_out):
+            a = outs[k]
+            if a.dtype != np.float64 or not a.flags.c_contiguous or a.size != self.osz[k]:
+                raise ValueError(f"{self.name}: output {k} must be float64 contiguous of size {self.osz[k]}")
+            self.res[k] = <double*> cnp.PyArray_DATA(a)
+        if self.f(self.arg, self.res, self.iw, self.w, 0) != 0:
+            raise RuntimeError(f"{self.name} returned an error status")

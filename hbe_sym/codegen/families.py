@@ -1,0 +1,144 @@
+"""Expression graphs of the compiled function families (CasADi SX).
+
+Each family becomes one translation unit. The graphs are built by running the generic
+algorithms of :mod:`hbe_sym.derive` on SX symbols, so they carry the tree's structure: the
+body-by-body forward dynamics of full SE(3) joints, no locked coordinates, and the
+parameters (masses, inertias, placements, gravity) as a runtime input ``p``.
+
+Derivatives are directional or per-structure, never a flat whole-body Jacobian: Hamilton's
+ṗ needs ∂T/∂q at fixed rates, taken by reverse mode on the O(n) kinetic-energy graph; the mass
+matrix is assembled in C (``templates/crba.c.j2``) from per-body world-frame joint axes and
+composite inertias that the ``crba_data`` kernel emits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .. import derive
+from ..backend import get_backend
+from ..derive import spatial as sp
+from ..derive import joint as jt
+
+__all__ = ["Family", "build_families", "CRBA_STRIDE", "FAMILY_NAMES"]
+
+#: doubles per body in the crba_data kernel's output: joint origin (3), six axes (18), composite inertia (10)
+CRBA_STRIDE = 31
+
+FAMILY_NAMES = ("fd", "id", "energy", "hamilton", "kin", "crba")
+
+
+@dataclass
+class Family:
+    """One translation unit: a name and its CasADi functions (``(name, Function, in_names, out_names)``)."""
+
+    name: str
+    functions: list
+
+
+def _symbols(ca, model):
+    q = ca.SX.sym("q", model.nq)
+    v = ca.SX.sym("v", model.nv)
+    u = ca.SX.sym("u", model.nv)
+    p = ca.SX.sym("p", model.nparam)
+    lst = lambda x: [x[i] for i in range(x.numel())]  # noqa: E731
+    return q, v, u, p, lst
+
+
+def _crba_data(model, ql, pl, bk):
+    """Per body: world joint origin, the six world axes, the world composite inertia."""
+    P = derive.Params(model, pl)
+    nb = model.nbody
+    out, poses, comp = [], [], []
+    zero3 = [0.0, 0.0, 0.0]
+    for i in range(nb):
+        par = int(model.body_parent[i])
+        q6 = model.joint_q(i, ql)
+        mask = model.joint_dofmask[i]
+        jd = jt.calc(bk, q6, [0.0] * 6, mask, P.jpos(i), P.jrot(i))
+        # pre-joint frame orientation and child placement in the world
+        parent_pose = poses[par] if par >= 0 else (sp.eye3(), zero3)
+        rj = sp.mm(parent_pose[0], P.jrot(i))
+        oR, op = sp.compose(*parent_pose, jd.R, jd.p)
+        poses.append((oR, op))
+        (c1, s1), (c2, s2), _ = jd.trig
+        # translation axes: columns of the pre-joint rotation
+        axes = [[rj[r][k] for r in range(3)] for k in range(3)]
+        # rotation axes: x of the pre-joint frame, y after R_x(φ), z after R_x(φ)R_y(ψ)
+        rx = [[1.0, 0.0, 0.0], [0.0, c1, -s1], [0.0, s1, c1]]
+        rxy = sp.mm(rx, [[c2, 0.0, s2], [0.0, 1.0, 0.0], [-s2, 0.0, c2]])
+        ax_rx = axes[0]
+        ax_ry = sp.mv(rj, [rx[r][1] for r in range(3)])
+        ax_rz = sp.mv(rj, [rxy[r][2] for r in range(3)])
+        axes = axes + [ax_rx, ax_ry, ax_rz]
+        axes = [a if mask[k] else zero3 for k, a in enumerate(axes)]
+        out.append([op, axes])
+        comp.append(sp.inertia_to_parent(oR, op, P.inertia(i)))
+    for i in range(nb - 1, 0, -1):
+        par = int(model.body_parent[i])
+        if par >= 0:
+            comp[par] = sp.inertia_add(comp[par], comp[i])
+    flat = []
+    for i in range(nb):
+        op, axes = out[i]
+        m, h, I = comp[i]
+        flat += list(op) + [x for a in axes for x in a] + [m] + list(h) + [I[0][0], I[1][1], I[2][2],
+                                                                        I[0][1], I[0][2], I[1][2]]
+    return flat
+
+
+def build_families(model, prefix: str) -> list:
+    """The CasADi functions of every family for ``model``; C symbols are ``<prefix>_<name>``."""
+    import casadi as ca
+
+    bk = get_backend("casadi")
+    q, v, u, p, lst = _symbols(ca, model)
+    ql, vl, ul, pl = lst(q), lst(v), lst(u), lst(p)
+    dense = lambda xs: ca.densify(ca.vertcat(*xs))  # noqa: E731
+    fam = []
+    # forward dynamics
+    qdd = derive.aba(model, ql, vl, ul, pl, bk=bk)
+    fam.append(Family("fd", [("fd", ca.Function(f"{prefix}_fd", [q, v, u, p], [dense(qdd)]),
+                              ["q", "v", "tau", "p"], ["a"])]))
+    # inverse dynamics and its parts
+    tau = derive.rnea(model, ql, vl, ul, pl, bk=bk)
+    cv = derive.rnea(model, ql, vl, [0.0] * model.nv, pl, bk=bk, gravity=False)
+    gq = derive.rnea(model, ql, [0.0] * model.nv, [0.0] * model.nv, pl, bk=bk)
+    fam.append(Family("id", [
+        ("id", ca.Function(f"{prefix}_id", [q, v, u, p], [dense(tau)]), ["q", "v", "a", "p"], ["tau"]),
+        ("coriolis", ca.Function(f"{prefix}_coriolis", [q, v, p], [dense(cv)]), ["q", "v", "p"], ["Cv"]),
+        ("gravity", ca.Function(f"{prefix}_gravity", [q, p], [dense(gq)]), ["q", "p"], ["g"]),
+    ]))
+    # energies
+    T = derive.kinetic_energy(model, ql, vl, pl, bk=bk)
+    V = derive.potential_energy(model, ql, pl, bk=bk)
+    H = derive.hamiltonian(model, ql, ul, pl, bk=bk)
+    fam.append(Family("energy", [
+        ("energy", ca.Function(f"{prefix}_energy", [q, v, p], [dense([T, V])]), ["q", "v", "p"], ["TV"]),
+        ("hamiltonian", ca.Function(f"{prefix}_hamiltonian", [q, u, p], [dense([H])]), ["q", "pm", "p"], ["H"]),
+    ]))
+    # Hamilton's equations: q̇ = ∂H/∂p = M⁻¹ p ; ṗ = τ − ∂H/∂q = τ + ∂T/∂q|_q̇ − ∂V/∂q
+    tau2 = ca.SX.sym("tau", model.nv)
+    qdot = derive.aba(model, ql, None, ul, pl, bk=bk, gravity=False)
+    dTdq = ca.Function("dTdq", [q, v, p], [ca.gradient(T, q)])
+    pdot = tau2 + dTdq(q, ca.vertcat(*qdot), p) - dense(gq)
+    fam.append(Family("hamilton", [
+        ("hamilton", ca.Function(f"{prefix}_hamilton", [q, u, tau2, p], [dense(qdot), ca.densify(pdot)]),
+         ["q", "pm", "tau", "p"], ["qdot", "pdot"]),
+    ]))
+    # kinematics
+    poses = derive.forward_kinematics(model, ql, pl, bk=bk)
+    flat = []
+    for r, t in poses:
+        flat += [x for row in r for x in row] + list(t)
+    com = derive.com_position(model, ql, pl, bk=bk)
+    fam.append(Family("kin", [
+        ("fk", ca.Function(f"{prefix}_fk", [q, p], [dense(flat)]), ["q", "p"], ["oMi"]),
+        ("com", ca.Function(f"{prefix}_com", [q, p], [dense(com)]), ["q", "p"], ["com"]),
+    ]))
+    # mass-matrix kernel (the assembly loop is in templates/crba.c.j2)
+    data = _crba_data(model, ql, pl, bk)
+    fam.append(Family("crba", [
+        ("crba_data", ca.Function(f"{prefix}_crba_data", [q, p], [dense(data)]), ["q", "p"], ["data"]),
+    ]))
+    return fam
