@@ -257,19 +257,8 @@ def test_rotation_conversions():
         assert np.abs(Rq - R).max() < 1e-14
 
 
-def _subject_model():
-    sub = pytest.importorskip("hbe_sym.body.subject", reason="hbe_sym.body.subject.Subject not written yet")
-    return sub.Subject().model()
-
-
-def test_full_body(tmp_path):
-    """The default 45-body, 270-coordinate skeleton against both oracles (one state)."""
-    model = _subject_model()
-    assert model.nq == 270
+def _full_size_check(model, tmp_path):
     o = Oracles(model, tmp_path)
-    urdf = ET.fromstring(to_urdf(model))
-    assert set(model.body_names) <= {e.get("name") for e in urdf.iter("link")}
-    assert {e.get("name") for e in urdf.iter("joint") if e.get("type") != "fixed"} == set(model.coordinate_names)
     rng = np.random.default_rng(11)
     q = rng.uniform(-0.3, 0.3, model.nq)
     v, a = rng.uniform(-1, 1, (2, model.nq))
@@ -282,3 +271,25 @@ def test_full_body(tmp_path):
     T, V = kinetic_energy(model, q, v), potential_energy(model, q)
     Tp, Vp = o.pin_energies(q, v)
     assert abs(Tp - T) < RTOL * (abs(T) + abs(V)) and abs(Vp - V) < RTOL * (abs(T) + abs(V))
+
+
+def test_full_size_random_tree(tmp_path):
+    """A random 45-body tree of full SE(3) joints: the default body's size (270 coordinates)."""
+    model = ex.random_tree(45, 3, "all")
+    assert model.nq == 270
+    _full_size_check(model, tmp_path)
+
+
+def _subject_model():
+    sub = pytest.importorskip("hbe_sym.body.subject", reason="hbe_sym.body.subject.Subject not written yet")
+    return sub.Subject().model()
+
+
+def test_full_body(tmp_path):
+    """The default 45-body, 270-coordinate skeleton against both oracles (one state)."""
+    model = _subject_model()
+    assert model.nq == 270
+    urdf = ET.fromstring(to_urdf(model))
+    assert set(model.body_names) <= {e.get("name") for e in urdf.iter("link")}
+    assert {e.get("name") for e in urdf.iter("joint") if e.get("type") != "fixed"} == set(model.coordinate_names)
+    _full_size_check(model, tmp_path)
