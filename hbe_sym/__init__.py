@@ -1,7 +1,28 @@
-"""HBE-Sym: a symbolic model compiler and simulator for human biodynamics on SE(3) trees."""
+"""HBE-Sym: a symbolic model compiler and simulator for human biodynamics on SE(3) trees.
+
+>>> import hbe_sym                                             # doctest: +SKIP
+>>> model = hbe_sym.build()                                    # default subject
+>>> model = hbe_sym.build(hbe_sym.Subject(height=1.62, mass=58.0, sex="female"))  # doctest: +SKIP
+"""
 
 __version__ = "0.1.0"
 
 from .body import BodySpec, Model, ModelError  # noqa: E402
+from .api import CompiledModel, build, load_model  # noqa: E402
+from .codegen import BuildError  # noqa: E402
 
-__all__ = ["Model", "BodySpec", "ModelError", "__version__"]
+__all__ = ["Model", "BodySpec", "ModelError", "CompiledModel", "build", "load_model", "BuildError",
+           "Subject", "__version__"]
+
+
+def __getattr__(name):
+    # the subject generator pulls in its data tables: load on first use
+    if name == "Subject":
+        from .body.subject import Subject
+
+        return Subject
+    if name == "inspect":
+        import importlib
+
+        return importlib.import_module(".inspect", __name__)
+    raise AttributeError(f"module 'hbe_sym' has no attribute {name!r}")

@@ -16,6 +16,7 @@ import numpy as np
 cimport numpy as cnp
 from libc.stdlib cimport malloc, free
 from libc.stdint cimport uintptr_t
+from libc.math cimport isfinite
 
 cnp.import_array()
 
@@ -24,22 +25,43 @@ ctypedef int (*cfun_t)(const double** arg, double** res, long long* iw, double* 
 DEF MAXIO = 16
 
 
+cdef inline Py_ssize_t _first_nonfinite(const double* x, Py_ssize_t n) noexcept nogil:
+    cdef Py_ssize_t i
+    for i in range(n):
+        if not isfinite(x[i]):
+            return i
+    return -1
+
+
+cdef int _raise_nonfinite(const double* x, Py_ssize_t i, Py_ssize_t n, str fname, str what, str name,
+                          Py_ssize_t row) except -1:
+    where = f"row {i // row}, entry {i % row}" if n > row else f"entry {i}"
+    raise FloatingPointError(f"{fname}: {what} {name!r} is not finite at {where} (value {x[i]})")
+
+
 cdef class CFunction:
     """A generated C function with fixed sizes.
 
     Parameters
     ----------
     address : int, the function's address in a loaded library.
-    name : str.  n_in_sizes, n_out_sizes : sequences of int (dense sizes of inputs/outputs).
+    name : str.  in_sizes, out_sizes : sequences of int (dense sizes of inputs/outputs).
     sz_arg, sz_res, sz_iw, sz_w : work sizes reported by the generated ``<name>_work``.
+    in_names, out_names : names used in error messages.
+    check_finite : raise ``FloatingPointError`` naming the entry when an input or an output
+        is NaN or infinite (a loop in C, about a nanosecond per entry).
+    check_inputs : per input, whether to check it (default all; trusted parameter vectors
+        need not be checked on every call).
     """
 
     cdef cfun_t f
     cdef readonly str name
-    cdef readonly tuple in_sizes, out_sizes
+    cdef readonly tuple in_sizes, out_sizes, in_names, out_names
+    cdef public bint check_finite
     cdef int n_in, n_out
     cdef Py_ssize_t isz[MAXIO]
     cdef Py_ssize_t osz[MAXIO]
+    cdef bint check_in[MAXIO]
     cdef const double** arg
     cdef double** res
     cdef long long* iw
@@ -47,7 +69,8 @@ cdef class CFunction:
     cdef object owner  # keeps the library loaded
 
     def __cinit__(self, uintptr_t address, str name, in_sizes, out_sizes,
-                  Py_ssize_t sz_arg, Py_ssize_t sz_res, Py_ssize_t sz_iw, Py_ssize_t sz_w, owner=None):
+                  Py_ssize_t sz_arg, Py_ssize_t sz_res, Py_ssize_t sz_iw, Py_ssize_t sz_w, owner=None,
+                  in_names=None, out_names=None, bint check_finite=True, check_inputs=None):
         if address == 0:
             raise ValueError(f"{name}: null function address")
         if len(in_sizes) > MAXIO or len(out_sizes) > MAXIO:
@@ -58,6 +81,11 @@ cdef class CFunction:
         self.out_sizes = tuple(int(s) for s in out_sizes)
         self.n_in = len(in_sizes)
         self.n_out = len(out_sizes)
+        self.in_names = tuple(in_names) if in_names is not None else tuple(f"in{k}" for k in range(self.n_in))
+        self.out_names = tuple(out_names) if out_names is not None else tuple(f"out{k}" for k in range(self.n_out))
+        self.check_finite = check_finite
+        for k in range(self.n_in):
+            self.check_in[k] = True if check_inputs is None else bool(check_inputs[k])
         for k in range(self.n_in):
             self.isz[k] = self.in_sizes[k]
         for k in range(self.n_out):
@@ -84,7 +112,7 @@ cdef class CFunction:
     def __call__(self, *args):
         """Evaluate; returns one array or a tuple of arrays (batched if any input is 2-D)."""
         cdef int k, r
-        cdef Py_ssize_t n, batch = -1
+        cdef Py_ssize_t n, bad, batch = -1
         cdef cnp.ndarray a
         cdef list ins = []
         cdef double* ip[MAXIO]
@@ -93,28 +121,46 @@ cdef class CFunction:
         if len(args) != self.n_in:
             raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
         for k in range(self.n_in):
-            a = np.ascontiguousarray(args[k], dtype=np.float64)
+            x = args[k]
+            # fast path: already a C-contiguous float64 array
+            if cnp.PyArray_Check(x) and cnp.PyArray_TYPE(<cnp.ndarray> x) == cnp.NPY_DOUBLE and \
+                    cnp.PyArray_IS_C_CONTIGUOUS(<cnp.ndarray> x):
+                a = <cnp.ndarray> x
+            else:
+                a = np.ascontiguousarray(x, dtype=np.float64)
             if a.ndim == 1:
                 if a.shape[0] != self.isz[k]:
-                    raise ValueError(f"{self.name}: input {k} has {a.shape[0]} entries, expected {self.isz[k]}")
+                    raise ValueError(f"{self.name}: {self.in_names[k]} must have shape ({self.isz[k]},) or "
+                                     f"(N, {self.isz[k]}); got {(<object> a).shape}")
                 istride[k] = 0
             elif a.ndim == 2:
                 if a.shape[1] != self.isz[k]:
-                    raise ValueError(f"{self.name}: input {k} has rows of {a.shape[1]}, expected {self.isz[k]}")
+                    raise ValueError(f"{self.name}: {self.in_names[k]} must have shape ({self.isz[k]},) or "
+                                     f"(N, {self.isz[k]}); got {(<object> a).shape}")
                 if batch >= 0 and a.shape[0] != batch:
-                    raise ValueError(f"{self.name}: batch sizes {batch} and {a.shape[0]} disagree")
+                    raise ValueError(f"{self.name}: batch sizes {batch} and {a.shape[0]} disagree "
+                                     f"({self.in_names[k]})")
                 batch = a.shape[0]
                 istride[k] = self.isz[k]
             else:
-                raise ValueError(f"{self.name}: input {k} must be 1-D or 2-D, got {a.ndim}-D")
+                raise ValueError(f"{self.name}: {self.in_names[k]} must have shape ({self.isz[k]},) or "
+                                 f"(N, {self.isz[k]}); got {(<object> a).shape}")
             ins.append(a)
             ip[k] = <double*> cnp.PyArray_DATA(a)
+            if self.check_finite and self.check_in[k]:
+                bad = _first_nonfinite(ip[k], cnp.PyArray_SIZE(a))
+                if bad >= 0:
+                    _raise_nonfinite(ip[k], bad, cnp.PyArray_SIZE(a), self.name, "input", self.in_names[k], self.isz[k])
         cdef list outs = []
+        cdef cnp.npy_intp dims[2]
         for r in range(self.n_out):
             if batch >= 0:
-                a = np.empty((batch, self.osz[r]))
+                dims[0] = batch
+                dims[1] = self.osz[r]
+                a = cnp.PyArray_EMPTY(2, dims, cnp.NPY_DOUBLE, 0)
             else:
-                a = np.empty(self.osz[r])
+                dims[0] = self.osz[r]
+                a = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
             outs.append(a)
             op[r] = <double*> cnp.PyArray_DATA(a)
         cdef int status = 0
@@ -130,6 +176,11 @@ cdef class CFunction:
                     break
         if status != 0:
             raise RuntimeError(f"{self.name} returned error status {status}")
+        if self.check_finite:
+            for r in range(self.n_out):
+                bad = _first_nonfinite(op[r], nb * self.osz[r])
+                if bad >= 0:
+                    _raise_nonfinite(op[r], bad, nb * self.osz[r], self.name, "output", self.out_names[r], self.osz[r])
         if self.n_out == 1:
             return outs[0]
         return tuple(outs)

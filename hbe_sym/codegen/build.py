@@ -237,7 +237,9 @@ def _load(path: Path, manifest: dict) -> Library:
             raise BuildError(f"{sym}_work failed")
         addr = ctypes.cast(fptr, ctypes.c_void_p).value
         funcs[short] = CFunction(addr, sym, [n for _, n in info["in"]], [n for _, n in info["out"]],
-                                 *[int(s.value) for s in sz], owner=dll)
+                                 *[int(s.value) for s in sz], owner=dll,
+                                 in_names=[n for n, _ in info["in"]], out_names=[n for n, _ in info["out"]],
+                                 check_inputs=[n != "p" for n, _ in info["in"]])
     return Library(path=path, manifest=manifest, functions=funcs, t_load=time.perf_counter() - t0)
 
 

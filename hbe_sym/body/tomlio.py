@@ -1,0 +1,145 @@
+"""A readable TOML file format for SE(3) body trees.
+
+Example (a pendulum)::
+
+    [model]
+    name = "pendulum"
+    gravity = [0.0, 0.0, -9.81]      # m/s², world frame (x forward, y left, z up)
+
+    [[body]]
+    name = "rod"
+    parent = "world"                 # or an earlier body's name
+    joint = "pivot"
+    free = ["rx"]                    # free coordinates among tx ty tz rx ry rz, or "all"
+    joint_pos = [0.0, 0.0, 0.0]      # m, joint frame origin in the parent body frame
+    joint_rot = [0.0, 0.0, 0.0]      # rad, φ ψ θ of A = Rx(φ)Ry(ψ)Rz(θ), or a 3×3 matrix
+    mass = 1.0                       # kg
+    com = [0.0, 0.0, -0.5]           # m, body frame
+    inertia = [0.0834, 0.0834, 0.0002, 0.0, 0.0, 0.0]   # kg m², Ixx Iyy Izz Ixy Ixz Iyz about the COM
+
+Bodies are listed parents first. Every error names the file, the body and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .model import COORD_SUFFIXES, BodySpec, Model, ModelError, rot_xyz
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["load_tree", "save_tree", "read_toml", "TreeFileError"]
+
+_BODY_KEYS = {"name", "parent", "joint", "free", "joint_pos", "joint_rot", "mass", "com", "inertia"}
+
+
+class TreeFileError(ModelError):
+    """A malformed tree file; the message names the file and the item."""
+
+
+def read_toml(path: str | Path) -> dict:
+    """Parse a TOML file, raising an error that names the file and the position."""
+    path = Path(path)
+    if not path.is_file():
+        raise TreeFileError(f"{path}: no such file")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise TreeFileError(f"{path}: not valid TOML: {e}") from None
+
+
+def _vec(where: str, value: Any, n: int) -> list:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise TreeFileError(f"{where}: expected a list of {n} numbers, got {value!r}")
+    out = []
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise TreeFileError(f"{where}: {x!r} is not a finite number")
+        out.append(float(x))
+    return out
+
+
+def _matrix_or(where: str, value: Any, kind: str) -> np.ndarray:
+    if isinstance(value, list) and len(value) == 3 and all(isinstance(r, list) for r in value):
+        return np.array([_vec(f"{where}[{k}]", r, 3) for k, r in enumerate(value)])
+    if kind == "rot":
+        return rot_xyz(*_vec(where, value, 3))
+    xx, yy, zz, xy, xz, yz = _vec(where, value, 6)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def load_tree(path: str | Path) -> Model:
+    """Read a tree file (see the module docstring) into a :class:`Model`."""
+    path = Path(path)
+    data = read_toml(path)
+    head = data.get("model", {})
+    if not isinstance(head, dict):
+        raise TreeFileError(f"{path}: [model] must be a table")
+    bodies_raw = data.get("body")
+    if not isinstance(bodies_raw, list) or not bodies_raw:
+        raise TreeFileError(f"{path}: no [[body]] entries")
+    specs = []
+    for k, b in enumerate(bodies_raw):
+        where = f"{path}: body #{k + 1}" + (f" ({b.get('name')!r})" if isinstance(b, dict) and "name" in b else "")
+        if not isinstance(b, dict):
+            raise TreeFileError(f"{where}: must be a table")
+        unknown = set(b) - _BODY_KEYS
+        if unknown:
+            raise TreeFileError(f"{where}: unknown keys {sorted(unknown)}; allowed: {sorted(_BODY_KEYS)}")
+        for req in ("name", "parent", "mass", "inertia"):
+            if req not in b:
+                raise TreeFileError(f"{where}: missing key {req!r}")
+        free = b.get("free", "all")
+        if free != "all":
+            if not isinstance(free, list) or any(f not in COORD_SUFFIXES for f in free):
+                raise TreeFileError(f"{where}: free must be \"all\" or a list among {list(COORD_SUFFIXES)}, got {free!r}")
+        mass = b["mass"]
+        if isinstance(mass, bool) or not isinstance(mass, (int, float)):
+            raise TreeFileError(f"{where}: mass must be a number, got {mass!r}")
+        specs.append(BodySpec(
+            name=str(b["name"]), parent=str(b["parent"]), joint=str(b.get("joint", b["name"])),
+            free=COORD_SUFFIXES if free == "all" else tuple(free),
+            joint_pos=_vec(f"{where}.joint_pos", b.get("joint_pos", [0.0, 0.0, 0.0]), 3),
+            joint_rot=_matrix_or(f"{where}.joint_rot", b.get("joint_rot", [0.0, 0.0, 0.0]), "rot"),
+            mass=float(mass), com=_vec(f"{where}.com", b.get("com", [0.0, 0.0, 0.0]), 3),
+            inertia=_matrix_or(f"{where}.inertia", b["inertia"], "inertia"),
+        ))
+    try:
+        return Model.from_bodies(specs, name=str(head.get("name", path.stem)),
+                                 gravity=_vec(f"{path}: model.gravity", head.get("gravity", [0.0, 0.0, -9.81]), 3))
+    except ModelError as e:
+        raise TreeFileError(f"{path}: {e}") from None
+
+
+def save_tree(model: Model, path: str | Path, overwrite: bool = False) -> Path:
+    """Write ``model`` as a tree file; refuses to replace an existing file unless ``overwrite``."""
+    import tomli_w
+
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    bodies = []
+    for i in range(model.nbody):
+        par = int(model.body_parent[i])
+        inertia = model.body_inertia[i]
+        free = [s for s, f in zip(COORD_SUFFIXES, model.joint_dofmask[i]) if f]
+        bodies.append({
+            "name": model.body_names[i], "parent": "world" if par < 0 else model.body_names[par],
+            "joint": model.joint_names[i], "free": "all" if len(free) == 6 else free,
+            "joint_pos": [float(x) for x in model.joint_pos[i]],
+            "joint_rot": [[float(x) for x in row] for row in model.joint_rot[i]],
+            "mass": float(model.body_mass[i]), "com": [float(x) for x in model.body_com[i]],
+            "inertia": [float(inertia[0, 0]), float(inertia[1, 1]), float(inertia[2, 2]),
+                        float(inertia[0, 1]), float(inertia[0, 2]), float(inertia[1, 2])],
+        })
+    doc = {"model": {"name": model.name, "gravity": [float(g) for g in model.gravity]}, "body": bodies}
+    path.write_text(tomli_w.dumps(doc))
+    return path
