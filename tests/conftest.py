@@ -1,0 +1,46 @@
+"""Shared fixtures: compiled models built once per test session.
+
+Small models compile into a per-session temporary cache (independent of ``generated/``); the
+full default body uses the normal cache, so a second test run only loads it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hbe_sym
+from hbe_sym.body import examples
+
+
+@pytest.fixture(scope="session")
+def small_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("hbe_cache")
+
+
+SMALL_MODELS = {
+    "pendulum": examples.pendulum,
+    "double_pendulum": examples.double_pendulum,
+    "two_link_arm": examples.two_link_arm,
+    "planar_leg": examples.planar_leg,
+    "tree_all": lambda: examples.random_tree(8, 11, free="all"),
+    "tree_mixed": lambda: examples.random_tree(8, 12, free="mixed"),
+}
+
+
+@pytest.fixture(scope="session")
+def compiled_small(small_cache):
+    """name -> CompiledModel for every small model (compiled once)."""
+    return {name: hbe_sym.build(make(), cache=small_cache) for name, make in SMALL_MODELS.items()}
+
+
+@pytest.fixture(scope="session")
+def full_body():
+    """The default 270-DOF subject, compiled (or loaded from the cache)."""
+    pytest.importorskip("hbe_sym.body.subject", reason="the subject generator is not available")
+    return hbe_sym.build()
+
+
+def random_state(model, seed=0, scale=0.5):
+    rng = np.random.default_rng(seed)
+    return tuple(rng.uniform(-scale, scale, model.nv) for _ in range(3))
