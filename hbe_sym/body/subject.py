@@ -405,9 +405,13 @@ def _build(b: _Builder, H: float, M: float, sex: str):
             desc = f"{row['description']} (fraction of stature)"
             C[row["name"]] = D(row["name"], val, "1", row["source"], desc)
         else:
-            C[row["name"]] = D(row["name"], val, unit, row["source"], row["description"],
-                               "nonneg" if unit in ("kg", "m", "s", "Pa") and not row["name"].endswith("_offset")
-                               else "any")
+            if unit == "1":
+                check = "nonneg"
+            elif unit in ("kg", "m", "s", "Pa") and not row["name"].endswith("_offset"):
+                check = "positive"
+            else:
+                check = "any"
+            C[row["name"]] = D(row["name"], val, unit, row["source"], row["description"], check)
     H_ref = C["deleva.reference_stature"]
     s = D("geometry.stature_scale", H / H_ref, "1", "derived: subject.height / deleva.reference_stature",
           "length scale factor of all reference-stature lengths", "positive")
@@ -561,7 +565,7 @@ def _build(b: _Builder, H: float, M: float, sex: str):
         z[body] = acc
         acc += span[body]
     z_vertex = acc
-    for k, v in enumerate(CERVICAL):
+    for v in CERVICAL:
         com(v, (0.0, 0.0, span[v] / 2), "derived: mid-span of the level (uniform neck cylinder)")
     rn = C["anthro.neck_radius"] * H
     for v in CERVICAL:
@@ -611,7 +615,8 @@ def _build(b: _Builder, H: float, M: float, sex: str):
         com(f"clavicle_{side}", v / 2, "derived: midpoint of the SC-AC line (anthro.clavicle_* angles)")
         r = C["anthro.clavicle_radius"] * H
         mc = m[f"clavicle_{side}"]
-        inertia(f"clavicle_{side}", [mc * (3 * r ** 2 + Lc ** 2) / 12, mc * r ** 2 / 2, mc * (3 * r ** 2 + Lc ** 2) / 12],
+        i_end = mc * (3 * r ** 2 + Lc ** 2) / 12
+        inertia(f"clavicle_{side}", [i_end, mc * r ** 2 / 2, i_end],
                 "derived: rod of length segment.clavicle.length and radius anthro.clavicle_radius * H along y")
         com(f"scapula_{side}", (C["anthro.scapula_com_x"] * H, sg * C["anthro.scapula_com_y"] * H,
                                 C["anthro.scapula_com_z"] * H), "derived: anthro.scapula_com_* * subject.height")
@@ -646,7 +651,6 @@ def _build(b: _Builder, H: float, M: float, sex: str):
                                  mt * (lt ** 2 + fw ** 2) / 12],
                 "derived: box of toe length x foot width x twice the MTP height")
 
-    # -- pelvis (after the masses: its com/inertia come from the LPT slice above)
     # -- joint placements ------------------------------------------------------------------------
     jpos = {}
 
@@ -680,7 +684,8 @@ def _build(b: _Builder, H: float, M: float, sex: str):
               "derived: segment.clavicle.length along anthro.clavicle_retraction / _elevation")
         place(f"glenohumeral_{side}", (C["anthro.gh_x"] * H, sg * C["anthro.gh_y"] * H, C["anthro.gh_z"] * H),
               "derived: anthro.gh_x, gh_y, gh_z * subject.height (in the scapula frame)")
-        place(f"elbow_{side}", (0.0, 0.0, -L[f"upper_arm_{side}"]), f"derived: (0, 0, -segment.upper_arm_{side}.length)")
+        place(f"elbow_{side}", (0.0, 0.0, -L[f"upper_arm_{side}"]),
+              f"derived: (0, 0, -segment.upper_arm_{side}.length)")
         place(f"wrist_{side}", (0.0, 0.0, -L[f"forearm_{side}"]), f"derived: (0, 0, -segment.forearm_{side}.length)")
 
     # -- points ----------------------------------------------------------------------------------
@@ -768,27 +773,28 @@ def _passive_and_muscles(b, C, specs, m, disc, area, levels, s, H, M, sex):
                 kz = E * A / h
                 if suffix == "tz":
                     k = D(f"passive.{c}.stiffness", kz, "N/m",
-                          f"derived: spine.disc_modulus * spine.{joint}.disc_area * s^2 / (spine.{joint}.disc_height * s)"
-                          ", s = geometry.stature_scale", f"disc compression stiffness at {joint}", "nonneg")
-                    lim = D(f"passive.{c}.limit", C["spine.disc_compression_limit"] * h, "m",
-                            f"derived: spine.disc_compression_limit * spine.{joint}.disc_height * s",
-                            f"compression where the {joint} disc stiffens", "positive")
+                          f"derived: spine.disc_modulus * spine.{joint}.disc_area * s^2 / "
+                          f"(spine.{joint}.disc_height * s), s = geometry.stature_scale",
+                          f"disc compression stiffness at {joint}", "nonneg")
+                    D(f"passive.{c}.limit", C["spine.disc_compression_limit"] * h, "m",
+                      f"derived: spine.disc_compression_limit * spine.{joint}.disc_height * s",
+                      f"compression where the {joint} disc stiffens", "positive")
                 else:
                     ratio = "spine.disc_shear_ratio_ap" if suffix == "tx" else "spine.disc_shear_ratio_lat"
                     k = D(f"passive.{c}.stiffness", C[ratio] * kz, "N/m",
                           f"derived: {ratio} * disc compression stiffness (E A / h)",
                           f"disc shear stiffness at {joint}", "nonneg")
-                    lim = D(f"passive.{c}.limit", C["spine.disc_shear_limit"] * h, "m",
-                            f"derived: spine.disc_shear_limit * spine.{joint}.disc_height * s",
-                            f"shear displacement where the {joint} disc stiffens", "positive")
+                    D(f"passive.{c}.limit", C["spine.disc_shear_limit"] * h, "m",
+                      f"derived: spine.disc_shear_limit * spine.{joint}.disc_height * s",
+                      f"shear displacement where the {joint} disc stiffens", "positive")
             else:
                 r = trans[(grp, suffix)]
                 k = D(f"passive.{c}.stiffness", float(r["stiffness_N_per_m"]) * s, "N/m",
                       f"derived: {float(r['stiffness_N_per_m']):g} N/m * geometry.stature_scale ({r['source']})",
                       f"linear stiffness of {c}", "nonneg")
-                lim = D(f"passive.{c}.limit", float(r["limit_m"]) * s, "m",
-                        f"derived: {float(r['limit_m']):g} m * geometry.stature_scale ({r['source']})",
-                        f"physiological displacement limit of {c}", "positive", allow_inf=True)
+                D(f"passive.{c}.limit", float(r["limit_m"]) * s, "m",
+                  f"derived: {float(r['limit_m']):g} m * geometry.stature_scale ({r['source']})",
+                  f"physiological displacement limit of {c}", "positive", allow_inf=True)
             D(f"passive.{c}.damping", 2 * zeta * math.sqrt(k * distal[sp.name]), "N s/m",
               f"derived: 2 passive.damping_ratio sqrt(passive.{c}.stiffness * mass distal to {joint})",
               f"viscous damping of {c}", "nonneg")
