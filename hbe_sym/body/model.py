@@ -256,13 +256,23 @@ class Model:
         return self.replace(joint_dofmask=mask)
 
     # -- topology and parameters ------------------------------------------------------------
+    @property
+    def joint_rotated(self) -> np.ndarray:
+        """Per joint, whether its frame is rotated in the parent (``joint_rot`` is not exactly I).
+
+        Part of the topology: an unrotated joint frame is a structural identity that the
+        generated code does not multiply by.
+        """
+        return np.array([not np.array_equal(r, np.eye(3)) for r in self.joint_rot])
+
     def topology(self) -> dict:
-        """What determines the generated code: names, parents, free coordinates."""
+        """What determines the generated code: names, parents, free coordinates, rotated frames."""
         return {
             "bodies": list(self.body_names),
             "parents": [int(p) for p in self.body_parent],
             "joints": list(self.joint_names),
             "dofmask": ["".join("1" if f else "0" for f in row) for row in self.joint_dofmask],
+            "rotated": [int(r) for r in self.joint_rotated],
         }
 
     def topology_key(self) -> str:
@@ -271,7 +281,7 @@ class Model:
         return hashlib.sha256(blob).hexdigest()
 
     #: length of one body's block in :meth:`param_vector`
-    BODY_NP = 10
+    BODY_NP = 19
     #: length of one joint's block in :meth:`param_vector`
     JOINT_NP = 12
 
@@ -282,18 +292,24 @@ class Model:
     def param_vector(self) -> np.ndarray:
         """The runtime parameter vector of the compiled functions.
 
-        Layout, body ``i`` at ``10 i``: mass, com (3), inertia about com (xx, yy, zz, xy, xz,
-        yz); then joint ``i`` at ``10 nbody + 12 i``: pos (3), rot (row-major 9); then gravity (3).
+        Layout, body ``i`` at ``19 i``: mass, com (3), inertia about the com (xx, yy, zz, xy,
+        xz, yz), then two derived blocks so that no call recomputes them: the first moment
+        h = m c (3) and the inertia about the body origin I_O = I_c + m (|c|² 1 − c cᵀ) (6, same
+        order). Joint ``i`` at ``19 nbody + 12 i``: pos (3), rot (row-major 9). Then gravity (3).
         """
         nb = self.nbody
         out = np.empty(self.nparam)
-        inertia = self.body_inertia
-        body = np.column_stack([self.body_mass, self.body_com, inertia[:, 0, 0], inertia[:, 1, 1],
-                                inertia[:, 2, 2], inertia[:, 0, 1], inertia[:, 0, 2], inertia[:, 1, 2]])
-        out[: nb * 10] = body.ravel()
+        m, c, ic = self.body_mass, self.body_com, self.body_inertia
+        h = m[:, None] * c
+        # parallel-axis theorem
+        io = ic + m[:, None, None] * (np.einsum("bi,bi->b", c, c)[:, None, None] * np.eye(3)
+                                      - np.einsum("bi,bj->bij", c, c))
+        six = lambda t: np.column_stack([t[:, 0, 0], t[:, 1, 1], t[:, 2, 2], t[:, 0, 1], t[:, 0, 2], t[:, 1, 2]])  # noqa: E731
+        body = np.column_stack([m, c, six(ic), h, six(io)])
+        out[: nb * 19] = body.ravel()
         joint = np.column_stack([self.joint_pos, self.joint_rot.reshape(nb, 9)])
-        out[nb * 10: nb * 22] = joint.ravel()
-        out[nb * 22:] = self.gravity
+        out[nb * 19: nb * 31] = joint.ravel()
+        out[nb * 31:] = self.gravity
         return out
 
     # -- indexing helpers ----------------------------------------------------------------------

@@ -38,14 +38,15 @@ __all__ = ["BuildError", "Library", "build_library", "cache_dir", "build_key", "
            "DEFAULT_FLAGS"]
 
 #: bump when the emitted code changes for the same topology
-CODEGEN_VERSION = "1"
+CODEGEN_VERSION = "3"
 
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
 if not TEMPLATES.is_dir():  # installed (non-editable): templates ship inside the package
     TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
 
-#: the build happens on the user's machine, so it may target the host CPU
-DEFAULT_FLAGS = ("-O2", "-march=native", "-fPIC", "-std=c99", "-Wall", "-Wextra")
+#: the build happens on the user's machine, so it may target the host CPU; errno is never
+#: read, so libm calls need not set it (lets gcc fuse sin/cos into sincos and inline sqrt)
+DEFAULT_FLAGS = ("-O2", "-march=native", "-fno-math-errno", "-fPIC", "-std=c99", "-Wall", "-Wextra")
 
 
 class BuildError(RuntimeError):

@@ -37,33 +37,41 @@ class Params:
         if len(self.p) != model.nparam:
             raise ValueError(f"parameter vector has {len(self.p)} entries, model needs {model.nparam}")
         self.nb = model.nbody
+        self.rotated = model.joint_rotated
 
     def mass(self, i):
-        return self.p[10 * i]
+        return self.p[19 * i]
 
     def com(self, i):
-        return self.p[10 * i + 1: 10 * i + 4]
+        return self.p[19 * i + 1: 19 * i + 4]
 
-    def inertia_com(self, i):
-        xx, yy, zz, xy, xz, yz = self.p[10 * i + 4: 10 * i + 10]
+    @staticmethod
+    def _sym3(xx, yy, zz, xy, xz, yz):
         return [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
 
+    def inertia_com(self, i):
+        return self._sym3(*self.p[19 * i + 4: 19 * i + 10])
+
     def inertia(self, i):
-        """(m, h, I_origin) of body i in its own frame."""
-        return sp.inertia_from_com(self.mass(i), self.com(i), self.inertia_com(i))
+        """(m, h, I_origin) of body i in its own frame (the derived blocks of the layout)."""
+        o = 19 * i
+        return self.p[o], self.p[o + 10: o + 13], self._sym3(*self.p[o + 13: o + 19])
 
     def jpos(self, i):
-        o = 10 * self.nb + 12 * i
+        o = 19 * self.nb + 12 * i
         return self.p[o: o + 3]
 
     def jrot(self, i):
-        o = 10 * self.nb + 12 * i + 3
+        # an unrotated joint frame is structural: constants, so no multiplications are emitted
+        if not self.rotated[i]:
+            return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        o = 19 * self.nb + 12 * i + 3
         r = self.p[o: o + 9]
         return [r[0:3], r[3:6], r[6:9]]
 
     @property
     def gravity(self):
-        return self.p[22 * self.nb: 22 * self.nb + 3]
+        return self.p[31 * self.nb: 31 * self.nb + 3]
 
 
 def _setup(model, q, v, params, bk):
