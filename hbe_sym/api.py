@@ -168,6 +168,16 @@ class CompiledModel:
         """Whole-body centre of mass in the world frame, (3,) or (N, 3)."""
         return self._com(q, self.params)
 
+    def joint_transform(self, q6) -> np.ndarray:
+        """4×4 transform (A, a) of a full SE(3) joint at [x, y, z, φ, ψ, θ] (sympy-printed kernel)."""
+        out = self.library["joint_X"](q6)
+        return out.reshape(out.shape[:-1] + (4, 4))
+
+    def joint_motion_subspace(self, q6) -> np.ndarray:
+        """6×6 motion subspace S(q) of a full SE(3) joint, child frame, rows (v, ω)."""
+        out = self.library["joint_S"](q6)
+        return out.reshape(out.shape[:-1] + (6, 6))
+
     def standing_pose(self) -> np.ndarray:
         """The reference configuration: every coordinate zero (the subject's standing pose)."""
         return np.zeros(self.model.nq)

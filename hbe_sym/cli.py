@@ -47,8 +47,9 @@ def self_check(cm, n: int = 3, seed: int = 0) -> dict:
         tau = np.array(derive.rnea(m, q, v, a))
         scale = max(1.0, np.abs(tau).max())
         err["inverse_dynamics"] = max(err["inverse_dynamics"], np.abs(cm.inverse_dynamics(q, v, a) - tau).max() / scale)
+        a_ref = np.array(derive.aba(m, q, v, tau))
         err["forward_dynamics"] = max(err["forward_dynamics"],
-                                      np.abs(cm.forward_dynamics(q, v, tau) - a).max() / max(1.0, np.abs(a).max()))
+                                      np.abs(cm.forward_dynamics(q, v, tau) - a_ref).max() / max(1.0, np.abs(a_ref).max()))
         M = np.array(derive.crba(m, q))
         err["mass_matrix"] = max(err["mass_matrix"], np.abs(cm.mass_matrix(q) - M).max() / np.abs(M).max())
     return err

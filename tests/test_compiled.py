@@ -186,3 +186,20 @@ def test_energy_conservation_small(compiled_small):
         drifts.append(abs(cm.kinetic_energy(q, v) + cm.potential_energy(q) - E0))
     assert drifts[0] > 0
     assert 8 < drifts[0] / drifts[1] < 40
+
+
+def test_sympy_printed_joint_kernels(compiled_small):
+    """The joint kernels printed by sympy's C printer agree with the generic joint code."""
+    from hbe_sym.backend import NUMPY
+    from hbe_sym.derive import joint as jt
+
+    cm = compiled_small["pendulum"]
+    rng = np.random.default_rng(9)
+    for q6 in rng.uniform(-2, 2, (5, 6)):
+        jd = jt.calc(NUMPY, q6, [0.0] * 6, [True] * 6, [0.0] * 3, np.eye(3))
+        X = cm.joint_transform(q6)
+        np.testing.assert_allclose(X[:3, :3], jd.R, atol=1e-15)
+        np.testing.assert_allclose(X[:3, 3], jd.p, atol=1e-15)
+        np.testing.assert_array_equal(X[3], [0, 0, 0, 1])
+        np.testing.assert_allclose(cm.joint_motion_subspace(q6), np.array(jd.S).T, atol=1e-15)
+    assert cm.joint_transform(rng.uniform(-1, 1, (3, 6))).shape == (3, 4, 4)

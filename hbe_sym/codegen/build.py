@@ -1,7 +1,8 @@
 """Emit C for a model's function families, compile it, cache it, load it.
 
-One translation unit per family (CasADi's CodeGenerator), plus the mass-matrix assembly
-rendered from ``templates/crba.c.j2``. Every function has CasADi's fixed signature
+One translation unit per generated function (CasADi's CodeGenerator), grouped in families
+(dynamics, energies, kinematics, ...), plus the mass-matrix assembly rendered from
+``templates/crba.c.j2``. Every function has CasADi's fixed signature
 ``int f(const double** arg, double** res, long long* iw, double* w, int mem)`` and a
 ``f_work`` metadata function; the caller owns the memory and nothing is global and mutable.
 
@@ -33,12 +34,13 @@ from pathlib import Path
 
 from .. import __version__
 from .families import CRBA_STRIDE, build_families
+from .sympy_kernels import joint_kernels, render_kernel
 
 __all__ = ["BuildError", "Library", "build_library", "cache_dir", "build_key", "CODEGEN_VERSION",
            "DEFAULT_FLAGS"]
 
 #: bump when the emitted code changes for the same topology
-CODEGEN_VERSION = "3"
+CODEGEN_VERSION = "5"
 
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
 if not TEMPLATES.is_dir():  # installed (non-editable): templates ship inside the package
@@ -154,9 +156,11 @@ def _generate(model, prefix: str, outdir: Path) -> dict:
     functions = {}
     sources = []
     for fam in families:
-        fname = f"{prefix}_{fam.name}"
-        cg = ca.CodeGenerator(f"{fname}.c", {"with_header": True, "casadi_int": "long long int"})
         for short, fun, in_names, out_names in fam.functions:
+            # one unit per function: gcc's time grows faster than linearly with unit size, and
+            # small units spread over the cores
+            fname = f"{prefix}_{short}"
+            cg = ca.CodeGenerator(f"{fname}.c", {"with_header": True, "casadi_int": "long long int"})
             cg.add(fun)
             functions[short] = {
                 "symbol": fun.name(),
@@ -165,15 +169,22 @@ def _generate(model, prefix: str, outdir: Path) -> dict:
                 "out": [[n, int(fun.nnz_out(k))] for k, n in enumerate(out_names)],
                 "n_instructions": int(fun.n_instructions()),
             }
-        cg.generate(str(outdir) + os.sep)
-        path = outdir / f"{fname}.c"
-        path.write_text(_clean_unused(path.read_text()))
-        sources.append(path.name)
+            cg.generate(str(outdir) + os.sep)
+            path = outdir / f"{fname}.c"
+            path.write_text(_clean_unused(path.read_text()))
+            sources.append(path.name)
     # the mass matrix: template around the crba_data kernel
     (outdir / f"{prefix}_M.c").write_text(_render_crba(model, prefix))
     sources.append(f"{prefix}_M.c")
     functions["M"] = {"symbol": f"{prefix}_M", "family": "crba", "in": [["q", model.nq], ["p", model.nparam]],
                       "out": [["M", model.nv * model.nv]], "n_instructions": None}
+    # small closed-form kernels from sympy's C printer
+    for short, doc, inputs, outputs in joint_kernels():
+        sym = f"{prefix}_{short}"
+        (outdir / f"{sym}.c").write_text(render_kernel(TEMPLATES, sym, doc, inputs, outputs))
+        sources.append(f"{sym}.c")
+        functions[short] = {"symbol": sym, "family": "joint", "in": [["q6", len(inputs)]],
+                            "out": [[short[-1], len(outputs)]], "n_instructions": None}
     return {"functions": functions, "sources": sources, "t_derive": t_derive,
             "t_generate": time.perf_counter() - t0 - t_derive}
 
