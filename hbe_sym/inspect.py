@@ -136,30 +136,48 @@ def symbolic_parameters(model: Model):
         tex[s] = texname
         out[k] = s if x > 0 else -s
 
+    BP, JP = model.BODY_NP, model.JOINT_NP
     for i, bn in enumerate(model.body_names):
         b = "" if single else f"_{bn}"
         bt = "" if single else _tex_name(bn)
-        o = 10 * i
+        o = BP * i
         put(o, f"m{b}", "m" + (f"_{{{bt}}}" if bt else ""))
         for a, ax in enumerate("xyz"):
             put(o + 1 + a, f"c{b}_{ax}", "c" + (f"^{{{bt}}}" if bt else "") + f"_{{{ax}}}")
         for a, ax in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
             put(o + 4 + a, f"I{b}_{ax}", "I" + (f"^{{{bt}}}" if bt else "") + f"_{{{ax}}}")
+        if BP >= 19:
+            # the layout's derived blocks (Model.param_vector): h = m c, and the inertia about
+            # the body origin I_O = I_c + m (|c|² 1 − c cᵀ), as expressions of the symbols
+            m, c = out[o], out[o + 1: o + 4]
+            xx, yy, zz, xy, xz, yz = out[o + 4: o + 10]
+            ic = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+            cc = sum((x * x for x in c), sp.Integer(0))
+            io = [[ic[r][k] + m * ((cc if r == k else 0) - c[r] * c[k]) for k in range(3)] for r in range(3)]
+            out[o + 10: o + 13] = [m * x for x in c]
+            out[o + 13: o + 19] = [io[0][0], io[1][1], io[2][2], io[0][1], io[0][2], io[1][2]]
     for i, jn in enumerate(model.joint_names):
         j = "" if single else f"_{jn}"
         jtx = "" if single else _tex_name(jn)
-        o = 10 * nb + 12 * i
+        o = BP * nb + JP * i
         for a, ax in enumerate("xyz"):
             put(o + a, f"d{j}_{ax}", "d" + (f"^{{{jtx}}}" if jtx else "") + f"_{{{ax}}}")
         for r in range(9):
             out[o + 3 + r] = _exact(pv[o + 3 + r])
-    g = pv[22 * nb:]
+    og = (BP + JP) * nb
+    g = pv[og:]
     nz = [a for a in range(3) if g[a] != 0.0]
     for a in range(3):
         if len(nz) == 1:
-            put(22 * nb + a, "g", "g")  # the one non-zero component (zeros stay 0)
+            put(og + a, "g", "g")  # the one non-zero component (zeros stay 0)
         else:
-            put(22 * nb + a, f"g_{'xyz'[a]}", f"g_{{{'xyz'[a]}}}")
+            put(og + a, f"g_{'xyz'[a]}", f"g_{{{'xyz'[a]}}}")
+    # guard against a change of the layout: the symbols at their values give the numbers
+    back = np.array([float(sp.sympify(x).xreplace(values)) if x is not None else np.nan for x in out])
+    if not np.allclose(back, pv, rtol=1e-12, atol=1e-12):
+        bad = int(np.flatnonzero(~np.isclose(back, pv, rtol=1e-12, atol=1e-12))[0])
+        raise RuntimeError(f"inspect.symbolic_parameters does not match Model.param_vector's layout "
+                           f"(first mismatch at entry {bad}); update it with the layout")
     return out, values, tex
 
 
@@ -192,11 +210,18 @@ def _collect(e, monomials):
     return sp.collect(sp.expand(e), monomials)
 
 
-def _simplify(e, level):
+def _simplify(e, level, clean=None):
+    """expand, exact structural numbers (``clean``), trigsimp (and factor_terms for "full").
+
+    Without simplification the expression is left as the algorithms built it (rewriting the
+    unexpanded trees of a 3+ DOF model costs more than deriving them)."""
     sp = _sp()
     if not level:
-        return e
-    e = sp.trigsimp(sp.expand(e))
+        return sp.sympify(e)
+    e = sp.expand(e)
+    if clean is not None:
+        e = clean(e)
+    e = sp.trigsimp(e)
     return sp.factor_terms(e) if level == "full" else e
 
 
@@ -376,7 +401,7 @@ def equations(model: Model, simplify: bool | str = True, symbolic_params: bool =
     else:
         params, values = _numeric_parameters(model), {}
         clean = lambda e: _rationalize(e, integers_only=True)  # noqa: E731
-    simp = lambda e: _simplify(clean(e), simplify)  # noqa: E731
+    simp = lambda e: _simplify(e, simplify, clean)  # noqa: E731
     n = model.nv
     M = sp.Matrix(crba(model, q, params, bk="sympy")).applyfunc(simp)
     V = simp(potential_energy(model, q, params, bk="sympy"))
@@ -392,10 +417,13 @@ def equations(model: Model, simplify: bool | str = True, symbolic_params: bool =
         num = (pv.T * M.adjugate() * pv)[0, 0]
         if simplify:
             det, num = _simplify(det, simplify), sp.expand(num)
-        Tp = num / (2 * det)
+        H = num / (2 * det) + V
     else:
-        Tp = (pv.T * M.inv(method="LU") * pv)[0, 0] / 2
-    H = Tp + V
+        # larger: ½ pᵀ M⁻¹ p by an LDLᵀ solve on the (compact) entries of M, no symbolic inverse
+        from .derive.dynamics import spd_solve
+
+        qdot = spd_solve([[M[r, c] for c in range(n)] for r in range(n)], list(p))
+        H = sum((pk * vk for pk, vk in zip(p, qdot)), sp.Integer(0)) / 2 + V
     G = christoffel_from_mass(M, q, kind=1)
     if simplify:
         G = G.applyfunc(lambda e: _simplify(e, simplify))

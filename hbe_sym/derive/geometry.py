@@ -42,7 +42,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..backend import backend_of, get_backend
-from .dynamics import aba, crba, hamiltonian, rnea
+from .dynamics import aba, crba, hamiltonian, rnea, spd_solve
 
 __all__ = ["christoffel", "christoffel_function", "christoffel_from_mass", "coriolis", "christoffel_contract",
            "affine_system", "AffineSystem", "lie_derivative", "lie_derivatives", "LieDerivatives",
@@ -64,11 +64,15 @@ def _check_size(model):
             "(Γ(v, v) = M⁻¹ C v by ABA) for large models.")
 
 
-def christoffel_from_mass(M, q, kind: int = 1, simplify: bool = False, Minv=None):
+def christoffel_from_mass(M, q, kind: int = 1, simplify: bool = False, Minv=None, solve: str = "auto"):
     """Christoffel symbols (sympy Array (n, n, n), index [k, i, j]) of a symbolic metric M(q).
 
     ``M`` : sympy Matrix (n × n) in the symbols ``q``; ``Minv`` optionally its inverse
-    (``kind=2``). Used by :func:`christoffel` and by :mod:`hbe_sym.inspect`.
+    (``kind=2``). ``solve`` (kind 2 without ``Minv``): ``"adjugate"`` (adj M / det M),
+    ``"ldl"`` (one LDLᵀ solve per pair i ≤ j; no symbolic inverse, whose invertibility check
+    simplifies the determinant) or ``"auto"`` (adjugate up to 3 coordinates). The second kind
+    grows fast: seconds to evaluate beyond 3 coordinates (use ``bk="numpy"``/``"casadi"``).
+    Used by :func:`christoffel` and by :mod:`hbe_sym.inspect`.
     """
     import sympy as sp
 
@@ -84,12 +88,26 @@ def christoffel_from_mass(M, q, kind: int = 1, simplify: bool = False, Minv=None
         return sp.Array(out)
     if kind != 2:
         raise ValueError(f"kind must be 1 or 2, got {kind!r}")
-    if Minv is None:
-        Minv = M.inv() if n <= 4 else M.inv(method="LU")
+    if solve not in ("auto", "adjugate", "ldl"):
+        raise ValueError(f"solve must be 'auto', 'adjugate' or 'ldl', got {solve!r}")
+    if Minv is None and (solve == "adjugate" or (solve == "auto" and n <= 3)):
+        det = M.det(method="berkowitz")
         if simplify:
-            Minv = Minv.applyfunc(sp.trigsimp)
-    out = [[[simp(sum((Minv[k, l] * g1[l][i][j] for l in range(n)), sp.Integer(0)))
-             for j in range(n)] for i in range(n)] for k in range(n)]
+            det = sp.trigsimp(det)
+        Minv = M.adjugate() / det
+    if Minv is not None:
+        out = [[[simp(sum((Minv[k, l] * g1[l][i][j] for l in range(n)), sp.Integer(0)))
+                 for j in range(n)] for i in range(n)] for k in range(n)]
+    else:
+        # no symbolic inverse (sympy's verifies invertibility by simplifying the determinant):
+        # solve M x = Γ_{·,ij} by LDLᵀ, one right-hand side per pair i ≤ j
+        rows = [[M[r, c] for c in range(n)] for r in range(n)]
+        out = [[[None] * n for _ in range(n)] for _ in range(n)]
+        for i in range(n):
+            for j in range(i, n):
+                x = spd_solve(rows, [g1[k][i][j] for k in range(n)])
+                for k in range(n):
+                    out[k][i][j] = out[k][j][i] = simp(x[k])
     return sp.Array(out)
 
 
