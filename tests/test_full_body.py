@@ -137,3 +137,18 @@ def test_sub_model_locks_coordinates(tmp_path):
     q, v, a = (rng.uniform(-0.5, 0.5, 9) for _ in range(3))
     np.testing.assert_allclose(cm.inverse_dynamics(q, v, a), derive.rnea(sub, q, v, a), atol=1e-12)
     np.testing.assert_allclose(cm.forward_dynamics(q, v, cm.inverse_dynamics(q, v, a)), a, atol=1e-9)
+
+
+def test_build_from_subject_file(full_body, tmp_path):
+    """A subject file builds through the cached code; its overrides reach the model."""
+    from hbe_sym.body.subject import Subject
+
+    path = tmp_path / "tall.toml"
+    Subject(height=1.90, mass=90.0, overrides={"segment.thigh_l.length": 0.47}).to_toml(path)
+    with pytest.raises(FileExistsError):
+        Subject().to_toml(path)
+    cm = hbe_sym.build(path)
+    assert cm.library.path == full_body.library.path and cm.library.cached
+    assert abs(cm.model.total_mass - 90.0) < 1e-9
+    knee = cm.model.joint_names.index("knee_l")
+    assert abs(cm.model.joint_pos[knee][2] + 0.47) < 1e-12

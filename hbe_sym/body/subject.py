@@ -336,9 +336,14 @@ class Subject:
         return out
 
     # -- files -----------------------------------------------------------------------------
-    def to_toml(self, path) -> None:
-        """Write ``height``, ``mass``, ``sex`` and ``[overrides]`` as readable TOML."""
+    def to_toml(self, path, overwrite: bool = False) -> None:
+        """Write ``height``, ``mass``, ``sex`` and ``[overrides]`` as readable TOML.
+
+        An existing file is not replaced unless ``overwrite=True``.
+        """
         import tomli_w
+        if Path(path).exists() and not overwrite:
+            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
         doc = {"height": self.height, "mass": self.mass, "sex": self.sex,
                "overrides": {k: float(v) for k, v in self.overrides.items()}}
         text = "# HBE-Sym subject (hbe_sym.body.subject.Subject); SI units\n" + tomli_w.dumps(doc)
