@@ -217,6 +217,24 @@ def test_chain_of_skeleton_matches_full_model():
     close(e.lambdify("mass")(qs), crba(e.model, qs), 1e-12, "chain equations")
 
 
+def test_chain_of_default_subject():
+    """inspect.chain(None, ...) cuts the chain out of Subject().model() (the default body)."""
+    pytest.importorskip("hbe_sym.body.subject")
+    from hbe_sym.body.subject import Subject
+
+    full = Subject().model()
+    joints = ["hip_r", "knee_r", "ankle_r", "metatarsophalangeal_r"]
+    e = hi.chain(None, joints, free=("ry",), simplify=False)
+    sub = e.model
+    assert sub.coordinate_names == tuple(f"{j}_ry" for j in joints)
+    idx = [full.coordinate_id(c) for c in sub.coordinate_names]
+    qc, vc, ac = np.array([0.4, -0.7, 0.2, 0.1]), np.array([0.5, -0.3, 0.8, 0.2]), np.array([1.0, 0.3, -0.6, 0.4])
+    q, v, a = np.zeros(full.nq), np.zeros(full.nq), np.zeros(full.nq)
+    q[idx], v[idx], a[idx] = qc, vc, ac
+    close(e.lambdify("mass")(qc), arr(crba(full, q))[np.ix_(idx, idx)], 1e-10, "default body chain M")
+    close(e.lambdify("eom")(qc, vc, ac), arr(rnea(full, q, v, a))[idx], 1e-9, "default body chain eom")
+
+
 def test_chain_errors_and_random_tree():
     rt = ex.random_tree(6, 0, "mixed")
     child = next(i for i in range(rt.nbody) if rt.body_parent[i] >= 0)

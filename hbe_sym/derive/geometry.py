@@ -36,7 +36,7 @@ Examples
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -364,7 +364,8 @@ def affine_system(model, bk: str = "casadi", params=None, inputs=None, q=None, p
         for c, i in enumerate(idx):
             g[n + i, c] = 1.0
         couplings = ca.vertcat(*[qs[i] for i in idx]) if idx else ca.SX(0, 1)
-        return AffineSystem(model, "casadi", qs, ps, x, psym if psym is not None else plist, H, f, g,
+        symbolic = params is None or isinstance(params, (str, ca.SX))
+        return AffineSystem(model, "casadi", qs, ps, x, psym if symbolic else plist, H, f, g,
                             names, couplings, tuple(idx), psym)
     if name == "sympy":
         import sympy as sp
