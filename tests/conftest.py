@@ -44,3 +44,16 @@ def full_body():
 def random_state(model, seed=0, scale=0.5):
     rng = np.random.default_rng(seed)
     return tuple(rng.uniform(-scale, scale, model.nv) for _ in range(3))
+
+
+def rk4(cm, q, v, h, steps, tau=None):
+    """Classical RK4 on (q, v) with the compiled forward dynamics (a test integrator)."""
+    tau = np.zeros(cm.nv) if tau is None else tau
+    for _ in range(steps):
+        k1q, k1v = v, cm.forward_dynamics(q, v, tau)
+        k2q, k2v = v + h / 2 * k1v, cm.forward_dynamics(q + h / 2 * k1q, v + h / 2 * k1v, tau)
+        k3q, k3v = v + h / 2 * k2v, cm.forward_dynamics(q + h / 2 * k2q, v + h / 2 * k2v, tau)
+        k4q, k4v = v + h * k3v, cm.forward_dynamics(q + h * k3q, v + h * k3v, tau)
+        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, v

@@ -11,7 +11,7 @@ from hbe_sym.body import examples
 from hbe_sym.codegen import BuildError, build_library
 from hbe_sym.codegen.build import DEFAULT_FLAGS, build_key
 
-from conftest import SMALL_MODELS, random_state
+from conftest import SMALL_MODELS, random_state, rk4
 
 NAMES = sorted(SMALL_MODELS)
 
@@ -172,17 +172,10 @@ def test_energy_conservation_small(compiled_small):
     """Undamped, unforced double pendulum: RK4 energy drift shrinks as h^4."""
     cm = compiled_small["double_pendulum"]
     drifts = []
+    q0, v0 = np.array([1.0, -0.5]), np.array([0.0, 0.0])
+    E0 = cm.kinetic_energy(q0, v0) + cm.potential_energy(q0)
     for h in (4e-3, 2e-3):
-        q, v = np.array([1.0, -0.5]), np.array([0.0, 0.0])
-        z = np.zeros(2)
-        E0 = cm.kinetic_energy(q, v) + cm.potential_energy(q)
-        for _ in range(int(round(1.0 / h))):
-            k1q, k1v = v, cm.forward_dynamics(q, v, z)
-            k2q, k2v = v + h / 2 * k1v, cm.forward_dynamics(q + h / 2 * k1q, v + h / 2 * k1v, z)
-            k3q, k3v = v + h / 2 * k2v, cm.forward_dynamics(q + h / 2 * k2q, v + h / 2 * k2v, z)
-            k4q, k4v = v + h * k3v, cm.forward_dynamics(q + h * k3q, v + h * k3v, z)
-            q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        q, v = rk4(cm, q0, v0, h, int(round(1.0 / h)))
         drifts.append(abs(cm.kinetic_energy(q, v) + cm.potential_energy(q) - E0))
     assert drifts[0] > 0
     assert 8 < drifts[0] / drifts[1] < 40

@@ -11,17 +11,7 @@ import hbe_sym
 from hbe_sym import derive
 from hbe_sym.body.skeleton import SPINE_JOINTS
 
-
-def rk4(cm, q, v, h, steps, tau=None):
-    tau = np.zeros(cm.nv) if tau is None else tau
-    for _ in range(steps):
-        k1q, k1v = v, cm.forward_dynamics(q, v, tau)
-        k2q, k2v = v + h / 2 * k1v, cm.forward_dynamics(q + h / 2 * k1q, v + h / 2 * k1v, tau)
-        k3q, k3v = v + h / 2 * k2v, cm.forward_dynamics(q + h / 2 * k2q, v + h / 2 * k2v, tau)
-        k4q, k4v = v + h * k3v, cm.forward_dynamics(q + h * k3q, v + h * k3v, tau)
-        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    return q, v
+from conftest import rk4
 
 
 def test_shape_and_names(full_body):
