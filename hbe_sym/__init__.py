@@ -12,7 +12,7 @@ from .api import CompiledModel, build, load_model  # noqa: E402
 from .codegen import BuildError  # noqa: E402
 
 __all__ = ["Model", "BodySpec", "ModelError", "CompiledModel", "build", "load_model", "BuildError",
-           "Subject", "__version__"]
+           "Subject", "Simulator", "Environment", "Result", "SimulationError", "__version__"]
 
 
 def __getattr__(name):
@@ -21,6 +21,10 @@ def __getattr__(name):
         from .body.subject import Subject
 
         return Subject
+    if name in ("Simulator", "Environment", "Result", "SimulationError"):
+        from . import sim
+
+        return getattr(sim, name)
     if name == "inspect":
         import importlib
 

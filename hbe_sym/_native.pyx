@@ -203,3 +203,39 @@ cdef class CFunction:
             self.res[k] = <double*> cnp.PyArray_DATA(a)
         if self.f(self.arg, self.res, self.iw, self.w, 0) != 0:
             raise RuntimeError(f"{self.name} returned an error status")
+
+
+def call_raw(uintptr_t address, list args, list outs, Py_ssize_t sz_iw, Py_ssize_t sz_w):
+    """Call a generated function whose sizes vary per call (the simulator's run).
+
+    ``args`` and ``outs`` are lists of C-contiguous float64 arrays (the caller checked their
+    sizes against the function's own layout); work arrays of the given sizes are allocated for
+    the call and freed after it. The GIL is released during the call. Returns the status code.
+    """
+    cdef cfun_t f = <cfun_t> address
+    cdef Py_ssize_t k, n_in = len(args), n_out = len(outs)
+    cdef cnp.ndarray a
+    cdef const double** arg = <const double**> malloc(sizeof(double*) * max(n_in, 1))
+    cdef double** res = <double**> malloc(sizeof(double*) * max(n_out, 1))
+    cdef long long* iw = <long long*> malloc(sizeof(long long) * max(sz_iw, 1))
+    cdef double* w = <double*> malloc(sizeof(double) * max(sz_w, 1))
+    cdef int status
+    if not arg or not res or not iw or not w:
+        free(arg); free(res); free(iw); free(w)
+        raise MemoryError("work arrays for a simulation run")
+    try:
+        for k in range(n_in):
+            a = args[k]
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError(f"argument {k} must be a C-contiguous float64 array")
+            arg[k] = <const double*> cnp.PyArray_DATA(a)
+        for k in range(n_out):
+            a = outs[k]
+            if a.dtype != np.float64 or not a.flags.c_contiguous or not a.flags.writeable:
+                raise ValueError(f"output {k} must be a writeable C-contiguous float64 array")
+            res[k] = <double*> cnp.PyArray_DATA(a)
+        with nogil:
+            status = f(arg, res, iw, w, 0)
+    finally:
+        free(arg); free(res); free(iw); free(w)
+    return status

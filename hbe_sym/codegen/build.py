@@ -40,7 +40,7 @@ __all__ = ["BuildError", "Library", "build_library", "cache_dir", "build_key", "
            "DEFAULT_FLAGS"]
 
 #: bump when the emitted code changes for the same topology
-CODEGEN_VERSION = "5"
+CODEGEN_VERSION = "6"
 
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
 if not TEMPLATES.is_dir():  # installed (non-editable): templates ship inside the package
@@ -133,14 +133,16 @@ def _clean_unused(src: str) -> str:
     return _VOID_RELEASE.sub(r"\1  (void)mem;\n", src)
 
 
-def _render_crba(model, prefix: str) -> str:
+def _render(model, prefix: str, template: str) -> str:
+    """Render a C template of ``templates/`` for ``model``'s topology."""
     import jinja2
 
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
                              keep_trailing_newline=True)
-    tpl = env.get_template("crba.c.j2")
+    tpl = env.get_template(template)
     return tpl.render(
-        prefix=prefix, model_name=model.name, nbody=model.nbody, nv=model.nv, stride=CRBA_STRIDE,
+        prefix=prefix, model_name=model.name, nbody=model.nbody, nv=model.nv, nq=model.nq,
+        nparam=model.nparam, stride=CRBA_STRIDE,
         body_parent=", ".join(str(int(p)) for p in model.body_parent),
         joint_qadr=", ".join(str(int(a)) for a in model.joint_qadr),
         dofmask=", ".join("{" + ", ".join(str(int(x)) for x in row) + "}" for row in model.joint_dofmask),
@@ -174,10 +176,15 @@ def _generate(model, prefix: str, outdir: Path) -> dict:
             path.write_text(_clean_unused(path.read_text()))
             sources.append(path.name)
     # the mass matrix: template around the crba_data kernel
-    (outdir / f"{prefix}_M.c").write_text(_render_crba(model, prefix))
+    (outdir / f"{prefix}_M.c").write_text(_render(model, prefix, "crba.c.j2"))
     sources.append(f"{prefix}_M.c")
     functions["M"] = {"symbol": f"{prefix}_M", "family": "crba", "in": [["q", model.nq], ["p", model.nparam]],
                       "out": [["M", model.nv * model.nv]], "n_instructions": None}
+    # the simulator (templates/sim.c.j2): its sizes vary per run, so it is called raw
+    (outdir / f"{prefix}_sim.c").write_text(_render(model, prefix, "sim.c.j2"))
+    sources.append(f"{prefix}_sim.c")
+    functions["sim"] = {"symbol": f"{prefix}_sim", "family": "sim", "raw": True, "in": [], "out": [],
+                        "n_instructions": None}
     # small closed-form kernels from sympy's C printer
     for short, doc, inputs, outputs in joint_kernels():
         sym = f"{prefix}_{short}"
@@ -223,6 +230,7 @@ class Library:
     path: Path
     manifest: dict
     functions: dict = field(default_factory=dict)
+    raw: dict = field(default_factory=dict)
     cached: bool = False
     t_load: float = 0.0
 
@@ -235,9 +243,16 @@ def _load(path: Path, manifest: dict) -> Library:
 
     t0 = time.perf_counter()
     dll = ctypes.CDLL(str(path / manifest["library"]))
-    funcs = {}
+    funcs, raw = {}, {}
     for short, info in manifest["functions"].items():
         sym = info["symbol"]
+        if info.get("raw"):
+            # variable-size functions: the address and the library, called by their own wrapper
+            try:
+                raw[short] = (ctypes.cast(getattr(dll, sym), ctypes.c_void_p).value, dll)
+            except AttributeError as e:
+                raise BuildError(f"{path}: symbol {sym} missing from the library ({e})") from None
+            continue
         try:
             fptr = getattr(dll, sym)
             work = getattr(dll, sym + "_work")
@@ -252,7 +267,7 @@ def _load(path: Path, manifest: dict) -> Library:
                                  *[int(s.value) for s in sz], owner=dll,
                                  in_names=[n for n, _ in info["in"]], out_names=[n for n, _ in info["out"]],
                                  check_inputs=[n != "p" for n, _ in info["in"]])
-    return Library(path=path, manifest=manifest, functions=funcs, t_load=time.perf_counter() - t0)
+    return Library(path=path, manifest=manifest, functions=funcs, raw=raw, t_load=time.perf_counter() - t0)
 
 
 def build_library(model, *, cache: Path | str | None = None, flags=DEFAULT_FLAGS, force: bool = False,

@@ -25,7 +25,10 @@ __all__ = ["Family", "build_families", "CRBA_STRIDE", "FAMILY_NAMES"]
 #: doubles per body in the crba_data kernel's output: joint origin (3), six axes (18), composite inertia (10)
 CRBA_STRIDE = 31
 
-FAMILY_NAMES = ("fd", "id", "energy", "hamilton", "kin", "crba")
+FAMILY_NAMES = ("fd", "id", "energy", "hamilton", "kin", "crba", "sim")
+
+#: doubles per body in body_state: R (9, row-major), origin (3), origin velocity (3), ω (3); world frame
+BODY_STATE_STRIDE = 18
 
 
 @dataclass
@@ -140,5 +143,25 @@ def build_families(model, prefix: str) -> list:
     data = _crba_data(model, ql, pl, bk)
     fam.append(Family("crba", [
         ("crba_data", ca.Function(f"{prefix}_crba_data", [q, p], [dense(data)]), ["q", "p"], ["data"]),
+    ]))
+    # what the compiled simulator needs: dynamics with external wrenches (6 per body, body
+    # frame at the body origin), body states, joint wrenches
+    fext = ca.SX.sym("fext", 6 * model.nbody)
+    fl = lst(fext)
+    fe = [fl[6 * i: 6 * i + 6] for i in range(model.nbody)]
+    a_ext = derive.aba(model, ql, vl, ul, pl, bk=bk, f_ext=fe)
+    states = derive.body_states(model, ql, vl, pl, bk=bk)
+    flat_states = []
+    for r, o, vo, w in states:
+        flat_states += [x for row in r for x in row] + list(o) + list(vo) + list(w)
+    _, wrenches = derive.rnea(model, ql, vl, ul, pl, bk=bk, f_ext=fe, return_wrench=True)
+    fam.append(Family("sim", [
+        ("fd_ext", ca.Function(f"{prefix}_fd_ext", [q, v, u, fext, p], [dense(a_ext)]),
+         ["q", "v", "tau", "fext", "p"], ["a"]),
+        ("body_state", ca.Function(f"{prefix}_body_state", [q, v, p], [dense(flat_states)]),
+         ["q", "v", "p"], ["state"]),
+        ("joint_wrench", ca.Function(f"{prefix}_joint_wrench", [q, v, u, fext, p],
+                                     [dense([x for w in wrenches for x in w])]),
+         ["q", "v", "a", "fext", "p"], ["wrench"]),
     ]))
     return fam

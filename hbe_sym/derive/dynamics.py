@@ -25,7 +25,7 @@ from . import spatial as sp
 
 __all__ = ["Params", "forward_kinematics", "rnea", "crba", "aba", "kinetic_energy",
            "potential_energy", "lagrangian", "hamiltonian", "momentum", "body_velocities",
-           "com_position", "spd_solve"]
+           "com_position", "spd_solve", "body_states"]
 
 
 class Params:
@@ -132,7 +132,8 @@ def body_velocities(model, q, v, params=None, bk=None):
     return vel, js, P
 
 
-def rnea(model, q, v, a, params=None, bk=None, gravity: bool = True, f_ext=None) -> list:
+def rnea(model, q, v, a, params=None, bk=None, gravity: bool = True, f_ext=None,
+         return_wrench: bool = False):
     """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) − Σ Jᵀ f_ext (Featherstone Table 5.1).
 
     Parameters
@@ -142,9 +143,14 @@ def rnea(model, q, v, a, params=None, bk=None, gravity: bool = True, f_ext=None)
     f_ext : optional list (nbody) of external wrenches on each body, body frame at the body
         origin (force first), or None.
 
+    return_wrench : also return, per joint, the wrench it transmits from parent to child
+        (force then torque, at the child origin, in joint-frame axes: the child frame rotated
+        by the joint's A).
+
     Returns
     -------
-    tau : list (nv,) of generalized forces, in coordinate order.
+    tau : list (nv,) of generalized forces, in coordinate order; with ``return_wrench``,
+        ``(tau, wrenches)`` with ``wrenches`` a list (nbody) of 6-lists.
     """
     P, q, v, bk = _setup(model, q, v, params, bk)
     a = list(a)
@@ -178,15 +184,18 @@ def rnea(model, q, v, a, params=None, bk=None, gravity: bool = True, f_ext=None)
         vel[i], acc[i], force[i] = vi, ai, fi
     # backward pass: project on the joint, pass the wrench to the parent
     tau = [None] * model.nv
+    wrench = [None] * nb
     for i in range(nb - 1, -1, -1):
         jd = js[i]
         t = jd.St_force(force[i])
         o = int(model.joint_qadr[i])
         tau[o: o + len(t)] = t
+        if return_wrench:
+            wrench[i] = sp.mv(jd.A, force[i][:3]) + sp.mv(jd.A, force[i][3:])
         par = int(model.body_parent[i])
         if par >= 0:
             force[par] = sp.add(force[par], sp.force_to_parent(jd.R, jd.p, force[i]))
-    return tau
+    return (tau, wrench) if return_wrench else tau
 
 
 def crba(model, q, params=None, bk=None) -> list:
@@ -279,8 +288,8 @@ def _rigid_inverse_apply(inertia_com: tuple, w: list) -> list:
     return lin + alpha
 
 
-def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None) -> list:
-    """Forward dynamics a = M⁻¹ (τ − C v − g + Σ Jᵀ f_ext) by the articulated-body algorithm.
+def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None, armature=None) -> list:
+    """Forward dynamics a = (M + diag(armature))⁻¹ (τ − C v − g + Σ Jᵀ f_ext) by the ABA.
 
     Follows Featherstone's Table 7.1 with two structural shortcuts that are exact:
 
@@ -291,6 +300,10 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
 
     So on the default skeleton (every joint full) the algorithm is body-by-body.
 
+    ``armature`` (nv,) adds a diagonal to M (rotor inertias, or the ``M + h D`` of an implicit
+    step): joint by joint it enters Featherstone's D = Sᵀ I^A S + diag(armature), so the
+    joints it touches take the general path.
+
     Returns
     -------
     list (nv,) of coordinate accelerations.
@@ -300,6 +313,9 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
     js = _joints(model, P, q, v, bk)
     nb = model.nbody
     g = P.gravity
+    arm = None if armature is None else list(armature)
+    # a joint with armature is not "full" in the structural sense: its D gains a diagonal
+    full = [jd.full and arm is None for jd in js]
     vel, cbias = [None] * nb, [None] * nb
     IA = [None] * nb  # articulated inertia (6x6 rows) or None while still rigid
     pA = [None] * nb
@@ -321,7 +337,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
         par = int(model.body_parent[i])
         o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
         ti = tau[o: o + k]
-        if jd.full:
+        if full[i]:
             if par >= 0:
                 pa = jd.Sinv_T(ti)
                 pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
@@ -329,6 +345,9 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
         Ia = IA[i] if IA[i] is not None else _inertia6(P.inertia(i))
         Ui = [_mat6_apply(Ia, s) for s in jd.S]  # columns I^A S
         D = [[sum((jd.S[r][c] * Ui[s][c] for c in range(6)), 0.0) for s in range(k)] for r in range(k)]
+        if arm is not None:
+            for r in range(k):
+                D[r][r] = D[r][r] + arm[o + r]
         ui = sp.sub(ti, jd.St_force(pA[i]))
         U[i], Dsolve[i], u[i] = Ui, D, ui
         if par >= 0 and k > 0:
@@ -366,7 +385,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
         else:
             ap = sp.motion_to_child(jd.R, jd.p, acc[par])
         ai = sp.add(ap, cbias[i])
-        if jd.full:
+        if full[i]:
             w = sp.sub(jd.Sinv_T(tau[o: o + 6]), pA[i])
             if IA[i] is None:
                 body_acc = _rigid_inverse_apply((P.mass(i), P.com(i), P.inertia_com(i)), w)
@@ -387,6 +406,16 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
             ai = sp.add(ai, sp.scale(qi[s], jd.S[s]))
         acc[i] = ai
     return qdd
+
+
+def body_states(model, q, v, params=None, bk=None) -> list:
+    """Per body: world rotation R (rows), origin o, origin velocity and angular velocity (world).
+
+    Returns a list (nbody) of ``(R, o, v_o, ω)``.
+    """
+    vel, js, P = body_velocities(model, q, v, params, bk)
+    poses = forward_kinematics(model, q, P, bk)
+    return [(r, o, sp.mv(r, vi[:3]), sp.mv(r, vi[3:])) for (r, o), vi in zip(poses, vel)]
 
 
 def kinetic_energy(model, q, v, params=None, bk=None):

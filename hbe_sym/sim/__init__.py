@@ -1,0 +1,8 @@
+"""The compiled simulator: forces, muscles, contacts and integrators running in C."""
+
+from .environment import Belt, ContactPlane, Environment, EnvironmentError, Ground, MovingFrame
+from .result import Result
+from .simulator import INTEGRATORS, DCMotor, SimulationError, Simulator
+
+__all__ = ["Simulator", "SimulationError", "DCMotor", "INTEGRATORS", "Result", "Environment", "Ground",
+           "ContactPlane", "MovingFrame", "Belt", "EnvironmentError"]

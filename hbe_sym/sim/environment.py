@@ -1,0 +1,254 @@
+"""What the body touches: the ground, moving frames (a seat, a vehicle), contact planes, belts.
+
+Everything here is data: the compiled simulator (``templates/sim.c.j2``) evaluates the forces
+every step. Points are named body points (``(body, position in the body frame)``); the default
+subject provides heel, first and fifth metatarsal heads and toe tip of each foot.
+
+Contact law (Hunt & Crossley 1975, "Coefficient of restitution interpreted as damping in
+vibroimpact"): with penetration d and its rate d', the normal force is
+``k d^e (1 + c d')`` (never pulling), and friction is Coulomb's ``μ F_n``, regularised as
+``−μ F_n v_t / sqrt(|v_t|² + ε²)``. Belts are tension-only springs ``k (L − L0 − slack) + c L'``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["Ground", "MovingFrame", "ContactPlane", "Belt", "Environment", "EnvironmentError"]
+
+
+class EnvironmentError(ValueError):
+    """An impossible environment: unknown point or frame, negative stiffness, bad table."""
+
+
+def _positive(name, value, allow_zero=True):
+    v = float(value)
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise EnvironmentError(f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {value!r}")
+    return v
+
+
+@dataclass
+class ContactPlane:
+    """A one-sided compliant plane: points may not cross it against its normal.
+
+    Attributes
+    ----------
+    frame : None (the world) or the name of a :class:`MovingFrame`.
+    origin, normal : (3,) a point of the plane and its normal (pointing out of the solid),
+        world axes, relative to the frame's position.
+    points : names of the body points that touch it (None: every point of the environment).
+    stiffness : N/m^exponent.  exponent : Hertz-like exponent (1.5 for a sphere on a plane).
+    damping : s/m, Hunt-Crossley c.  friction : Coulomb μ.  v_eps : m/s, friction regularisation.
+    """
+
+    name: str = "plane"
+    frame: str | None = None
+    origin: Sequence[float] = (0.0, 0.0, 0.0)
+    normal: Sequence[float] = (0.0, 0.0, 1.0)
+    points: Sequence[str] | None = None
+    stiffness: float = 5.8e5
+    exponent: float = 1.5
+    damping: float = 2.0
+    friction: float = 0.8
+    v_eps: float = 0.01
+
+
+def Ground(height: float = 0.0, **kw) -> ContactPlane:
+    """The floor: a world-fixed plane z = height with normal +z.
+
+    Defaults calibrated so that the default subject standing on 8 foot points sinks about
+    3 mm: k δ^1.5 = m g / 8 gives k ≈ 5.8e5 N/m^1.5.
+    """
+    return ContactPlane(name=kw.pop("name", "ground"), frame=None, origin=(0.0, 0.0, float(height)),
+                        normal=(0.0, 0.0, 1.0), **kw)
+
+
+@dataclass
+class MovingFrame:
+    """A rigid frame translating with a prescribed motion (a seat, a vehicle); no rotation.
+
+    Give either ``acceleration`` (T, 3) on the time grid ``t`` with initial ``velocity0`` and
+    ``position0`` (integrated by the trapezoidal rule), or ``position`` and ``velocity`` (T, 3).
+    """
+
+    name: str
+    t: Sequence[float]
+    acceleration: Sequence | None = None
+    position: Sequence | None = None
+    velocity: Sequence | None = None
+    position0: Sequence[float] = (0.0, 0.0, 0.0)
+    velocity0: Sequence[float] = (0.0, 0.0, 0.0)
+
+    @classmethod
+    def pulse(cls, name: str, peak: float, duration: float, direction=(0.0, 0.0, 1.0), shape: str = "half-sine",
+              total: float | None = None, velocity0=(0.0, 0.0, 0.0), samples: int = 2001) -> "MovingFrame":
+        """An acceleration pulse of ``peak`` m/s² for ``duration`` s along ``direction``.
+
+        ``shape`` is ``"half-sine"`` or ``"rect"``; after the pulse the acceleration is zero.
+        """
+        total = max(total or duration, duration)
+        t = np.linspace(0.0, total, samples)
+        d = np.asarray(direction, float)
+        d = d / np.linalg.norm(d)
+        inside = t <= duration
+        if shape == "half-sine":
+            amp = np.where(inside, peak * np.sin(np.pi * np.clip(t / duration, 0, 1)), 0.0)
+        elif shape == "rect":
+            amp = np.where(inside, peak, 0.0)
+        else:
+            raise EnvironmentError(f"pulse shape {shape!r}: use 'half-sine' or 'rect'")
+        return cls(name=name, t=t, acceleration=amp[:, None] * d, velocity0=velocity0)
+
+    def tables(self) -> tuple:
+        """(t (T,), position (T, 3), velocity (T, 3))."""
+        t = np.asarray(self.t, float)
+        if t.ndim != 1 or len(t) < 1 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+            raise EnvironmentError(f"frame {self.name!r}: t must be a finite increasing 1-D grid")
+        if self.acceleration is not None:
+            a = np.asarray(self.acceleration, float).reshape(len(t), 3)
+            dt = np.diff(t)[:, None]
+            vel = np.vstack([np.zeros(3), np.cumsum(0.5 * (a[1:] + a[:-1]) * dt, axis=0)]) + np.asarray(self.velocity0)
+            pos = np.vstack([np.zeros(3), np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt, axis=0)]) + np.asarray(self.position0)
+        elif self.position is not None and self.velocity is not None:
+            pos = np.asarray(self.position, float).reshape(len(t), 3)
+            vel = np.asarray(self.velocity, float).reshape(len(t), 3)
+        else:
+            raise EnvironmentError(f"frame {self.name!r}: give acceleration, or position and velocity")
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+            raise EnvironmentError(f"frame {self.name!r}: non-finite motion table")
+        return t, pos, vel
+
+
+@dataclass
+class Belt:
+    """A tension-only strap from a body point to an anchor on a frame (a lap or shoulder belt).
+
+    ``rest_length`` None takes the distance at the start of the run; ``slack`` (m) is added to it.
+    """
+
+    point: str
+    anchor: Sequence[float]
+    frame: str | None = None
+    rest_length: float | None = None
+    slack: float = 0.0
+    stiffness: float = 2.0e4
+    damping: float = 200.0
+
+
+@dataclass
+class Environment:
+    """Ground, frames, planes and belts, and the named body points they act on.
+
+    Attributes
+    ----------
+    points : name -> (body name, (3,) position in the body frame). ``None``: the model's
+        subject's contact points (``contact.<side>.<heel|mt1|mt5|toe_tip>``), when it has a subject.
+    planes : contact planes (the ground is one).  frames : moving frames.  belts : straps.
+    """
+
+    planes: list = field(default_factory=list)
+    frames: list = field(default_factory=list)
+    belts: list = field(default_factory=list)
+    points: dict | None = None
+
+    @classmethod
+    def standing(cls, **ground_kw) -> "Environment":
+        """A compliant ground under the subject's foot points."""
+        return cls(planes=[Ground(**ground_kw)])
+
+    @classmethod
+    def none(cls) -> "Environment":
+        """Gravity only: no contacts."""
+        return cls(points={})
+
+    def resolve_points(self, model) -> dict:
+        pts = self.points
+        if pts is None:
+            subj = getattr(model, "subject", None)
+            pts = {}
+            if subj is not None and hasattr(subj, "contact_points"):
+                for name, (body, pos) in subj.contact_points().items():
+                    if body in model.body_names:
+                        pts[name.replace("contact.", "")] = (body, pos)
+        out = {}
+        for name, (body, pos) in pts.items():
+            if body not in model.body_names:
+                raise EnvironmentError(f"point {name!r}: no body {body!r} in the model")
+            p = np.asarray(pos, float)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise EnvironmentError(f"point {name!r}: position must be 3 finite numbers")
+            out[name] = (model.body_names.index(body), p)
+        return out
+
+    def pack(self, model, q0, body_state) -> dict:
+        """The flat tables of the compiled simulator (see templates/sim.c.j2)."""
+        points = self.resolve_points(model)
+        names = list(points)
+        index = {n: k for k, n in enumerate(names)}
+        frames = {f.name: k for k, f in enumerate(self.frames)}
+        if len(frames) != len(self.frames):
+            raise EnvironmentError("frame names must be unique")
+
+        def frame_id(f):
+            if f is None:
+                return -1
+            if f not in frames:
+                raise EnvironmentError(f"unknown frame {f!r}; frames are {sorted(frames)}")
+            return frames[f]
+
+        pts = np.array([[b, *p] for b, p in points.values()], float).reshape(-1, 4)
+        planes, pairs = [], []
+        for k, pl in enumerate(self.planes):
+            n = np.asarray(pl.normal, float)
+            if n.shape != (3,) or np.linalg.norm(n) == 0:
+                raise EnvironmentError(f"plane {pl.name!r}: normal must be a non-zero 3-vector")
+            n = n / np.linalg.norm(n)
+            planes.append([frame_id(pl.frame), *np.asarray(pl.origin, float), *n,
+                           _positive(f"plane {pl.name!r} stiffness", pl.stiffness),
+                           _positive(f"plane {pl.name!r} exponent", pl.exponent, False),
+                           _positive(f"plane {pl.name!r} damping", pl.damping),
+                           _positive(f"plane {pl.name!r} friction", pl.friction)])
+            eps = _positive(f"plane {pl.name!r} v_eps", pl.v_eps, False)
+            for pn in (names if pl.points is None else pl.points):
+                if pn not in index:
+                    raise EnvironmentError(f"plane {pl.name!r}: unknown point {pn!r}; points are {names}")
+                pairs.append([index[pn], k, eps])
+        # frame tables on one common time grid
+        if self.frames:
+            tabs = [f.tables() for f in self.frames]
+            grid = np.unique(np.concatenate([t for t, _, _ in tabs]))
+            vals = np.zeros((len(grid), len(self.frames), 6))
+            for k, (t, pos, vel) in enumerate(tabs):
+                for c in range(3):
+                    vals[:, k, c] = np.interp(grid, t, pos[:, c])
+                    vals[:, k, 3 + c] = np.interp(grid, t, vel[:, c])
+            frame_tab = np.concatenate([grid, vals.ravel()])
+        else:
+            grid = np.zeros(0)
+            frame_tab = np.zeros(1)
+        belts = []
+        for b in self.belts:
+            if b.point not in index:
+                raise EnvironmentError(f"belt: unknown point {b.point!r}; points are {names}")
+            fid = frame_id(b.frame)
+            anchor = np.asarray(b.anchor, float)
+            rest = b.rest_length
+            if rest is None:
+                # distance at the start of the run
+                bi, r = points[b.point]
+                R, o = body_state[bi]
+                f0 = np.zeros(3) if fid < 0 else self.frames[fid].tables()[1][0]
+                rest = float(np.linalg.norm(f0 + anchor - (R @ r + o)))
+            belts.append([index[b.point], fid, *anchor, _positive("belt rest_length", rest),
+                          _positive("belt slack", b.slack), _positive("belt stiffness", b.stiffness),
+                          _positive("belt damping", b.damping)])
+        return {
+            "point_names": tuple(names),
+            "pts": pts, "planes": np.array(planes, float).reshape(-1, 11),
+            "pairs": np.array(pairs, float).reshape(-1, 3), "belts": np.array(belts, float).reshape(-1, 9),
+            "frames": frame_tab, "nframe": len(self.frames), "nframe_t": len(grid),
+        }

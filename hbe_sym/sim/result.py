@@ -1,0 +1,361 @@
+"""The arrays a simulation run returns, their tables and their file format.
+
+File format ``hbe-sym-result``, version 1
+-----------------------------------------
+:meth:`Result.save` writes a NumPy ``.npz`` archive (a zip of ``.npy`` files, optionally
+deflate-compressed) readable with ``numpy.load(path, allow_pickle=False)``; no member is a
+pickle. Members, T samples (shapes as stored; dtype as recorded, float64 from the simulator):
+
+============== ====================== ========= ===========================================
+member         shape                  unit      content
+============== ====================== ========= ===========================================
+t              (T,)                   s         sample times
+q              (T, nq)                m, rad    coordinates, ``coordinate_names`` order
+v              (T, nv)                m/s, rad/s coordinate rates, same order
+activation     (T, nmuscle)           1         muscle active states, ``muscle_names`` order
+joint_wrench   (T, njoint, 6)         N, N m    fx fy fz mx my mz per joint, ``joint_names``
+contact_force  (T, npoint, 3)         N         world x y z per point, ``point_names``
+energy         (T,)                   J         mechanical energy T + V
+work           (T,)                   J         non-gravitational work since t[0]
+motor_current  (T, nmotor)            A         DC-motor currents (nmotor may be 0)
+meta           () unicode string      –         JSON document, below
+============== ====================== ========= ===========================================
+
+``meta`` is a JSON object: ``{"format": "hbe-sym-result", "version": 1, "coordinate_names":
+[...], "joint_names": [...], "muscle_names": [...], "point_names": [...], "info": {...}}``.
+``info`` must be JSON-serialisable (numpy scalars and arrays are converted to numbers and
+lists; tuples come back as lists). A reader refuses a file whose ``format`` is not
+``hbe-sym-result`` or whose ``version`` it does not know (:class:`ResultFormatError`).
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.lib.npyio import NpzFile
+
+__all__ = ["Result", "ResultFormatError", "FORMAT_NAME", "FORMAT_VERSION"]
+
+#: the ``format`` entry of a saved result's ``meta``
+FORMAT_NAME = "hbe-sym-result"
+#: the ``version`` entry this module writes and reads
+FORMAT_VERSION = 1
+
+#: the array fields, in file order
+ARRAY_FIELDS = ("t", "q", "v", "activation", "joint_wrench", "contact_force", "energy", "work",
+                "motor_current")
+NAME_FIELDS = ("coordinate_names", "joint_names", "muscle_names", "point_names")
+WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
+FORCE_AXES = ("x", "y", "z")
+#: quantities of :meth:`Result.to_dataframe`
+DATAFRAME_QUANTITIES = ARRAY_FIELDS[1:] + ("all",)
+
+
+class ResultFormatError(ValueError):
+    """A file that is not a readable ``hbe-sym-result`` archive, or inconsistent arrays."""
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (set, frozenset)):
+        return sorted(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"Result.info value {o!r} of type {type(o).__name__} is not JSON-serialisable")
+
+
+def _pandas():
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("Result.to_dataframe needs pandas (an optional dependency of hbe_sym): "
+                          "pip install 'pandas>=2.0'") from None
+    return pd
+
+
+@dataclass
+class Result:
+    """Recorded samples of one run (all SI; T samples).
+
+    Attributes
+    ----------
+    t : (T,) s.
+    q, v : (T, nq), (T, nv) coordinates and rates, in ``coordinate_names`` order.
+    activation : (T, nmuscle) muscle active states μ/A ∈ [0, 1]; muscles are ordered
+        ``muscle_names`` (two per rotational coordinate: ``<coord>.pos``, ``<coord>.neg``).
+    joint_wrench : (T, njoint, 6) the wrench each joint transmits from parent to child,
+        force then torque, at the child origin in joint-frame axes.
+    contact_force : (T, npoint, 3) world-frame force on each contact point (ground, seat, ...).
+    energy : (T,) mechanical energy T + V (J).
+    work : (T,) work done on the body by all non-gravitational forces since t[0] (J); the
+        energy balance is ``energy - energy[0] == work``.
+    motor_current : (T, nmotor) DC-motor currents (A), empty when no motor is attached.
+    coordinate_names, joint_names, muscle_names, point_names : labels of the columns.
+    info : run metadata (integrator, steps taken, rejected steps, seed, wall time, status).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    activation: np.ndarray
+    joint_wrench: np.ndarray
+    contact_force: np.ndarray
+    energy: np.ndarray
+    work: np.ndarray
+    motor_current: np.ndarray
+    coordinate_names: tuple = ()
+    joint_names: tuple = ()
+    muscle_names: tuple = ()
+    point_names: tuple = ()
+    info: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    # -- consistency -------------------------------------------------------------------------------
+    def check(self) -> None:
+        """Raise :class:`ResultFormatError` unless the arrays and names have consistent shapes."""
+        T = np.shape(self.t)
+        if len(T) != 1:
+            raise ResultFormatError(f"t must be 1-D (T,), got shape {T}")
+        T = T[0]
+        ndim = {"q": 2, "v": 2, "activation": 2, "joint_wrench": 3, "contact_force": 3, "energy": 1,
+                "work": 1, "motor_current": 2}
+        for name, nd in ndim.items():
+            shp = np.shape(getattr(self, name))
+            if len(shp) != nd or shp[0] != T:
+                raise ResultFormatError(f"{name} has shape {shp}; expected {nd}-D with T = {T} rows")
+        if self.joint_wrench.shape[2] != 6:
+            raise ResultFormatError(f"joint_wrench has shape {self.joint_wrench.shape}; expected (T, njoint, 6)")
+        if self.contact_force.shape[2] != 3:
+            raise ResultFormatError(f"contact_force has shape {self.contact_force.shape}; expected (T, npoint, 3)")
+        for names, arr, axis in (("coordinate_names", "q", 1), ("muscle_names", "activation", 1),
+                                 ("joint_names", "joint_wrench", 1), ("point_names", "contact_force", 1)):
+            lab = getattr(self, names)
+            n = getattr(self, arr).shape[axis]
+            if len(lab) and len(lab) != n:
+                raise ResultFormatError(f"{names} has {len(lab)} labels for {n} columns of {arr}")
+
+    # -- access -----------------------------------------------------------------------------------
+    def coordinate(self, name: str):
+        """(t, q, v) of one coordinate: three (T,) views into the arrays."""
+        names = list(self.coordinate_names)
+        try:
+            i = names.index(name)
+        except ValueError:
+            close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise KeyError(f"no coordinate named {name!r}{hint}") from None
+        return self.t, self.q[:, i], self.v[:, i]
+
+    def slice(self, t0: float | None = None, t1: float | None = None) -> "Result":
+        """The samples with t0 ≤ t ≤ t1 (``None``: open end), as a new Result of copies.
+
+        ``work`` is re-based to the first kept sample, so ``energy - energy[0] == work`` still
+        holds; ``info`` is copied and gains ``"slice": [t0, t1]``.
+        """
+        t = np.asarray(self.t)
+        keep = np.ones(t.shape, bool)
+        if t0 is not None:
+            keep &= t >= t0
+        if t1 is not None:
+            keep &= t <= t1
+        idx = np.flatnonzero(keep)
+        if idx.size == 0:
+            raise ValueError(f"no samples in [{t0}, {t1}] s (the run covers "
+                             + (f"[{t[0]:g}, {t[-1]:g}] s)" if t.size else "nothing)"))
+        arrays = {k: np.array(getattr(self, k)[idx]) for k in ARRAY_FIELDS}
+        arrays["work"] = arrays["work"] - arrays["work"][0]
+        info = dict(self.info)
+        info["slice"] = [None if t0 is None else float(t0), None if t1 is None else float(t1)]
+        return replace(self, **arrays, info=info)
+
+    def summary(self) -> str:
+        """A few lines: samples, time span, sizes, energy balance, peak forces, run status."""
+        T = len(self)
+        lines = [f"Result: {T} samples"
+                 + (f", t = {self.t[0]:.6g} .. {self.t[-1]:.6g} s" if T else "")
+                 + (f" (mean dt {np.mean(np.diff(self.t)):.3g} s)" if T > 1 else "")]
+        lines.append(f"  nq = {self.q.shape[1]}, nv = {self.v.shape[1]}, muscles = {self.activation.shape[1]}, "
+                     f"joints = {self.joint_wrench.shape[1]}, contact points = {self.contact_force.shape[1]}, "
+                     f"motors = {self.motor_current.shape[1]}")
+        if T:
+            dE = self.energy[-1] - self.energy[0]
+            resid = np.max(np.abs(self.energy - self.energy[0] - self.work))
+            lines.append(f"  energy {self.energy[0]:.6g} -> {self.energy[-1]:.6g} J (change {dE:.3g} J, "
+                         f"work {self.work[-1]:.3g} J, max |balance residual| {resid:.3g} J)")
+            if self.joint_wrench.shape[1]:
+                f = np.linalg.norm(self.joint_wrench[:, :, :3], axis=2)
+                j, k = np.unravel_index(np.argmax(f), f.shape)
+                lab = self.joint_names[k] if len(self.joint_names) else str(k)
+                lines.append(f"  peak joint force {f[j, k]:.4g} N at {lab!r}, t = {self.t[j]:.4g} s")
+            if self.contact_force.shape[1]:
+                f = np.linalg.norm(self.contact_force, axis=2).sum(axis=1)
+                j = int(np.argmax(f))
+                lines.append(f"  peak total contact force {f[j]:.4g} N at t = {self.t[j]:.4g} s")
+        if self.info:
+            keys = ("integrator", "status", "steps", "rejected", "seed", "wall_time")
+            shown = ", ".join(f"{k} = {self.info[k]}" for k in keys if k in self.info)
+            if shown:
+                lines.append("  " + shown)
+        return "\n".join(lines)
+
+    # -- tables -----------------------------------------------------------------------------------
+    def _labels(self, names, n, stem):
+        return list(names) if len(names) == n else [f"{stem}{i}" for i in range(n)]
+
+    def to_dataframe(self, what: str = "q"):
+        """The samples as a pandas DataFrame indexed by time (index name ``"t"``, s).
+
+        Parameters
+        ----------
+        what : ``"q"``, ``"v"`` (columns: coordinate names), ``"activation"`` (muscle names),
+            ``"joint_wrench"`` (MultiIndex (joint, component) with components
+            fx fy fz mx my mz), ``"contact_force"`` (MultiIndex (point, axis), axes x y z),
+            ``"energy"``, ``"work"`` (one column), ``"motor_current"`` (``motor0`` ...), or
+            ``"all"``: every quantity side by side under a three-level column MultiIndex
+            (quantity, name, component), with ``""`` for the levels a quantity lacks, e.g.
+            ``("q", "knee_l_rx", "")``, ``("joint_wrench", "knee_l", "fz")``, ``("energy", "", "")``.
+            Missing labels become ``<stem><index>``.
+
+        Requires pandas (optional dependency); raises ImportError saying so otherwise.
+        """
+        pd = _pandas()
+        if what not in DATAFRAME_QUANTITIES:
+            raise ValueError(f"what = {what!r}: expected one of {', '.join(DATAFRAME_QUANTITIES)}")
+        index = pd.Index(np.asarray(self.t), name="t")
+        if what == "all":
+            blocks, cols = [], []
+            for k in ARRAY_FIELDS[1:]:
+                a, labels = self._columns(k)
+                if a.shape[1] == 0:
+                    continue
+                blocks.append(a)
+                if k in ("energy", "work"):
+                    cols.append((k, "", ""))
+                else:
+                    cols += [(k, lab, "") if isinstance(lab, str) else (k, *lab) for lab in labels]
+            data = np.hstack(blocks) if blocks else np.zeros((len(self), 0))
+            columns = pd.MultiIndex.from_tuples(cols, names=["quantity", "name", "component"])
+            return pd.DataFrame(data, index=index, columns=columns)
+        a, labels = self._columns(what)
+        if what == "joint_wrench":
+            columns = pd.MultiIndex.from_tuples(labels, names=["joint", "component"])
+        elif what == "contact_force":
+            columns = pd.MultiIndex.from_tuples(labels, names=["point", "axis"])
+        else:
+            name = {"q": "coordinate", "v": "coordinate", "activation": "muscle",
+                    "motor_current": "motor"}.get(what, "quantity")
+            columns = pd.Index(labels, name=name, dtype=object)
+        return pd.DataFrame(a, index=index, columns=columns)
+
+    def _columns(self, what):
+        """(T, ncol) array and column labels (str or tuples) of one quantity."""
+        a = np.asarray(getattr(self, what))
+        T = len(self)
+        if what in ("q", "v"):
+            return a, self._labels(self.coordinate_names, a.shape[1], f"{what}")
+        if what == "activation":
+            return a, self._labels(self.muscle_names, a.shape[1], "muscle")
+        if what == "motor_current":
+            return a, [f"motor{i}" for i in range(a.shape[1])]
+        if what in ("energy", "work"):
+            return a.reshape(T, 1), [what]
+        if what == "joint_wrench":
+            names = self._labels(self.joint_names, a.shape[1], "joint")
+            return a.reshape(T, -1), [(j, c) for j in names for c in WRENCH_COMPONENTS]
+        if what == "contact_force":
+            names = self._labels(self.point_names, a.shape[1], "point")
+            return a.reshape(T, -1), [(p, c) for p in names for c in FORCE_AXES]
+        raise ValueError(what)  # pragma: no cover
+
+    # -- files ------------------------------------------------------------------------------------
+    def save(self, path, overwrite: bool = False, compress: bool = False) -> None:
+        """Write the ``hbe-sym-result`` v1 archive (module docstring) to ``path``, used as given.
+
+        Raises ``FileExistsError`` if ``path`` exists and ``overwrite`` is false, TypeError for
+        an ``info`` that JSON cannot hold. The file is written to a temporary beside ``path``
+        and moved into place, so a failed save leaves no partial file.
+        """
+        path = Path(path)
+        if path.exists() and not overwrite:
+            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+        self.check()
+        meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION}
+        for k in NAME_FIELDS:
+            meta[k] = [str(x) for x in getattr(self, k)]
+        meta["info"] = self.info
+        text = json.dumps(meta, default=_json_default)
+        arrays = {k: np.asarray(getattr(self, k)) for k in ARRAY_FIELDS}
+        for k, a in arrays.items():
+            if a.dtype == object:
+                raise TypeError(f"Result.{k} has dtype object; only numeric arrays can be saved")
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                (np.savez_compressed if compress else np.savez)(f, meta=np.array(text), **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path) -> "Result":
+        """Read a file written by :meth:`save` (``allow_pickle=False``).
+
+        Raises ``FileNotFoundError``, or :class:`ResultFormatError` for a file that is not an
+        npz archive, lacks ``meta``, names another format or an unknown version, or whose arrays
+        are missing or inconsistent.
+        """
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such result file")
+        try:
+            z = np.load(path, allow_pickle=False)
+        except Exception as e:  # not a zip / npy at all
+            raise ResultFormatError(f"{path}: not an {FORMAT_NAME} archive (numpy cannot read it: {e})") from None
+        if not isinstance(z, NpzFile):
+            raise ResultFormatError(f"{path}: a single .npy array, not an {FORMAT_NAME} .npz archive")
+        with z:
+            if "meta" not in z.files:
+                raise ResultFormatError(f"{path}: no 'meta' member; not an {FORMAT_NAME} archive")
+            try:
+                meta = json.loads(str(z["meta"][()]))
+            except (ValueError, TypeError) as e:
+                raise ResultFormatError(f"{path}: 'meta' is not a JSON document ({e})") from None
+            if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+                fmt = meta.get("format") if isinstance(meta, dict) else None
+                raise ResultFormatError(f"{path}: format {fmt!r}, expected {FORMAT_NAME!r}")
+            if meta.get("version") != FORMAT_VERSION:
+                raise ResultFormatError(f"{path}: {FORMAT_NAME} version {meta.get('version')!r}; this "
+                                        f"hbe_sym reads version {FORMAT_VERSION} only")
+            missing = [k for k in ARRAY_FIELDS if k not in z.files]
+            if missing:
+                raise ResultFormatError(f"{path}: missing array(s) {', '.join(missing)}")
+            arrays = {k: z[k] for k in ARRAY_FIELDS}
+        names = {}
+        for k in NAME_FIELDS:
+            v = meta.get(k, [])
+            if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+                raise ResultFormatError(f"{path}: meta.{k} must be a list of strings")
+            names[k] = tuple(v)
+        info = meta.get("info", {})
+        if not isinstance(info, dict):
+            raise ResultFormatError(f"{path}: meta.info must be an object")
+        res = cls(**arrays, **names, info=info)
+        try:
+            res.check()
+        except ResultFormatError as e:
+            raise ResultFormatError(f"{path}: {e}") from None
+        return res
+

@@ -1,0 +1,344 @@
+"""The compiled simulator: set a run up once in Python, integrate it in C, get arrays back.
+
+>>> sim = hbe_sym.Simulator(model, integrator="dopri5")                     # doctest: +SKIP
+>>> result = sim.run(duration=1.0, environment=Environment.standing(), stimulation=0.05)  # doctest: +SKIP
+
+Integrators (all in ``templates/sim.c.j2``):
+
+``"rk4"``            classical Runge-Kutta, fixed step ``dt``;
+``"dopri5"``         Dormand-Prince 5(4), adaptive (``rtol``, ``atol``), dense output by cubic
+                     Hermite interpolation at the record times;
+``"symplectic"``     Störmer-Verlet on Hamilton's equations (q, p), fixed step, implicit parts by
+                     fixed-point iteration; second order and symplectic for conservative forces;
+``"euler"``          explicit Euler (first order; a reference);
+``"euler-maruyama"`` Euler-Maruyama for the stochastic forces B dW (strong order 1/2);
+``"heun"``           stochastic Heun (strong order 1 for the additive noise used here).
+
+Muscles: two equivalent muscles per rotational coordinate, ``<coord>.pos`` (positive torque)
+and ``<coord>.neg``; their parameters come from the model's subject
+(:meth:`Subject.coordinate_arrays`), or from ``passive=`` / ``muscles=`` arrays.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .environment import Environment
+from .result import Result
+
+__all__ = ["Simulator", "SimulationError", "DCMotor", "INTEGRATORS"]
+
+INTEGRATORS = {"rk4": 0, "dopri5": 1, "symplectic": 2, "euler-maruyama": 3, "heun": 4, "euler": 5}
+_STOCHASTIC = ("euler-maruyama", "heun")
+_STATUS = {1: "the state became non-finite", 2: "the step size fell below h_min", 3: "max_steps was reached",
+           4: "the symplectic step's fixed-point iteration did not converge"}
+CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
+       "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit").split()
+
+
+class SimulationError(RuntimeError):
+    """A run that stopped early; ``result`` holds everything recorded until then."""
+
+    def __init__(self, message: str, result: Result | None = None):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class DCMotor:
+    """The paper's hybrid actuator on one coordinate: l i' + R i + C q̇ = u, torque i − B q̇.
+
+    Attributes: coordinate name, inductance l (H), resistance R (Ω), back-EMF constant C
+    (V s/rad), viscous damping B (N m s/rad). Torque per ampere is 1 (as in the paper).
+    """
+
+    coordinate: str
+    inductance: float = 1e-3
+    resistance: float = 1.0
+    back_emf: float = 0.1
+    damping: float = 0.0
+
+
+def _table(name: str, value: Any, width: int, t_grid: np.ndarray, labels: Sequence[str] | None = None,
+           clip: tuple | None = None) -> tuple:
+    """A piecewise-linear time table (flat [t..., values...]) from a constant, array, callable
+    f(t), (t, values) pair or {label: value | callable} mapping."""
+    if value is None:
+        return np.zeros(1), 0
+    if isinstance(value, Mapping):
+        if labels is None:
+            raise ValueError(f"{name}: a mapping needs labels")
+        idx = {n: k for k, n in enumerate(labels)}
+        bad = [k for k in value if k not in idx]
+        if bad:
+            raise ValueError(f"{name}: unknown names {bad[:5]}")
+        items = dict(value)
+
+        def fn(t):
+            out = np.zeros(width)
+            for k, v in items.items():
+                out[idx[k]] = v(t) if callable(v) else v
+            return out
+
+        value = fn
+    if callable(value):
+        vals = np.array([np.broadcast_to(np.asarray(value(t), float), (width,)) for t in t_grid])
+        ts = t_grid
+    elif isinstance(value, tuple) and len(value) == 2:
+        ts = np.asarray(value[0], float)
+        vals = np.asarray(value[1], float).reshape(len(ts), width)
+        if np.any(np.diff(ts) <= 0):
+            raise ValueError(f"{name}: table times must increase")
+    else:
+        vals = np.broadcast_to(np.asarray(value, float), (width,))[None, :].copy()
+        ts = np.zeros(1)
+    if not np.all(np.isfinite(vals)):
+        raise ValueError(f"{name}: non-finite values")
+    if clip is not None and (vals.min() < clip[0] or vals.max() > clip[1]):
+        raise ValueError(f"{name}: values must lie in [{clip[0]}, {clip[1]}], got [{vals.min()}, {vals.max()}]")
+    return np.concatenate([ts, vals.ravel()]), len(ts)
+
+
+class Simulator:
+    """A configured integrator for one compiled model.
+
+    Parameters
+    ----------
+    model : CompiledModel.  integrator : one of :data:`INTEGRATORS`.
+    dt : s, step of the fixed-step integrators (and the first trial step of dopri5).
+    rtol, atol : dopri5 tolerances.  h_min, h_max : dopri5 step bounds.
+    noise : B of the stochastic forces B dW on the momenta: a scalar or (nv,) (N s^½ per
+        coordinate); only the stochastic integrators use it.
+    passive : dict of per-coordinate arrays overriding the subject's (keys of
+        ``Subject.coordinate_arrays``).  motors : list of :class:`DCMotor`.
+    rom_stiffness, rom_width : range-of-motion barrier K (N m) and width w (rad):
+        −K (exp((q − q_max)/w) − 1) beyond q_max (and mirrored below q_min).
+    eccentric_max : the Hill force factor's plateau when the muscle lengthens (Katz 1939: 1.8).
+    """
+
+    def __init__(self, model, integrator: str = "dopri5", dt: float = 1e-4, rtol: float = 1e-6,
+                 atol: float = 1e-8, h_min: float = 1e-12, h_max: float | None = None, max_steps: int = 10**8,
+                 noise: Any = None, passive: Mapping | None = None, motors: Sequence[DCMotor] = (),
+                 rom_stiffness: float = 2.0, rom_width: float = 0.1, eccentric_max: float = 1.8,
+                 fixed_point_tol: float = 1e-12, fixed_point_maxit: int = 100):
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(INTEGRATORS)}")
+        for nm, val in (("dt", dt), ("rtol", rtol), ("atol", atol), ("h_min", h_min), ("rom_width", rom_width)):
+            if not (np.isfinite(val) and val > 0):
+                raise ValueError(f"{nm} must be positive and finite, got {val!r}")
+        if not eccentric_max > 1.0:
+            raise ValueError(f"eccentric_max must exceed 1, got {eccentric_max}")
+        if "sim" not in model.library.raw:
+            raise ValueError("this build has no simulator; rebuild with hbe_sym.build(..., force=True)")
+        self.model = model
+        self.integrator = integrator
+        self.dt, self.rtol, self.atol, self.h_min = float(dt), float(rtol), float(atol), float(h_min)
+        self.h_max = float(h_max) if h_max is not None else math.inf
+        self.max_steps = int(max_steps)
+        self.rom_stiffness, self.rom_width, self.eccentric_max = float(rom_stiffness), float(rom_width), float(eccentric_max)
+        self.fixed_point_tol, self.fixed_point_maxit = float(fixed_point_tol), int(fixed_point_maxit)
+        m = model.model
+        nv = m.nv
+        noise = np.zeros(nv) if noise is None else np.broadcast_to(np.asarray(noise, float), (nv,)).copy()
+        if not np.all(np.isfinite(noise)) or np.any(noise < 0):
+            raise ValueError("noise must be non-negative and finite")
+        self.noise = noise
+        self._coord, self._mus, self.muscle_names = self._coordinate_tables(m, passive or {})
+        self.motors = list(motors)
+        mot = []
+        for mo in self.motors:
+            if mo.coordinate not in m.coordinate_names:
+                raise ValueError(f"motor on unknown coordinate {mo.coordinate!r}")
+            if not (mo.inductance > 0 and mo.resistance >= 0 and mo.back_emf >= 0 and mo.damping >= 0):
+                raise ValueError(f"motor {mo.coordinate}: inductance > 0, resistance, back_emf, damping >= 0")
+            mot.append([m.coordinate_id(mo.coordinate), mo.inductance, mo.resistance, mo.back_emf, mo.damping, 0.0])
+        self._mot = np.array(mot, float).reshape(-1, 6)
+        addr, dll = model.library.raw["sim"]
+        self._addr = addr
+        sym = model.library.manifest["functions"]["sim"]["symbol"]
+        self._work = getattr(dll, sym + "_work")
+        self._work.argtypes = [ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_longlong),
+                               ctypes.POINTER(ctypes.c_longlong)]
+
+    # -- per-coordinate tables ------------------------------------------------------------------
+    @staticmethod
+    def _coordinate_tables(m, passive: Mapping) -> tuple:
+        n = m.nv
+        subj = m.subject
+        arrays = subj.coordinate_arrays(m) if subj is not None and hasattr(subj, "coordinate_arrays") else {}
+        rotational = np.array([c[-2] == "r" for c in m.coordinate_names])
+
+        def get(key, default):
+            if key in passive:
+                val = np.broadcast_to(np.asarray(passive[key], float), (n,)).copy()
+            elif key in arrays:
+                val = np.asarray(arrays[key], float).copy()
+            else:
+                val = np.full(n, default, float)
+            return val
+
+        unknown = set(passive) - {"stiffness", "damping", "beta", "limit", "range_min", "range_max", "F0_pos",
+                                  "F0_neg", "b_pos", "b_neg", "v_max_pos", "v_max_neg", "gamma_pos", "gamma_neg"}
+        if unknown:
+            raise ValueError(f"passive: unknown keys {sorted(unknown)}")
+        k, c, beta = get("stiffness", 0.0), get("damping", 0.0), get("beta", 0.0)
+        limit, rmin, rmax = get("limit", np.inf), get("range_min", -np.inf), get("range_max", np.inf)
+        for nm, arr in (("stiffness", k), ("damping", c), ("beta", beta)):
+            if np.any(~np.isfinite(arr)) or np.any(arr < 0):
+                raise ValueError(f"passive {nm} must be non-negative and finite")
+        limit = np.where(rotational | ~np.isfinite(limit), np.inf, limit)
+        rmin = np.where(np.isfinite(rmin), rmin, -np.inf)
+        rmax = np.where(np.isfinite(rmax), rmax, np.inf)
+        has_rom = rotational & np.isfinite(rmin) & np.isfinite(rmax) & (rmax - rmin < 2 * np.pi - 1e-9)
+        if np.any(rmin[has_rom] >= rmax[has_rom]):
+            raise ValueError("range_min must be below range_max")
+        coord = np.column_stack([k, np.where(np.isfinite(limit), limit, 0.0), c, beta,
+                                 np.where(has_rom, rmin, 0.0), np.where(has_rom, rmax, 0.0),
+                                 rotational.astype(float), has_rom.astype(float)])
+        mus, names = [], []
+        for i in np.flatnonzero(rotational):
+            cn = m.coordinate_names[i]
+            for d, sgn in (("pos", 1.0), ("neg", -1.0)):
+                F0 = get(f"F0_{d}", 0.0)[i]
+                vmax = get(f"v_max_{d}", 10.0)[i]
+                b = get(f"b_{d}", 2.5)[i]
+                gamma = get(f"gamma_{d}", 25.0)[i]
+                F0 = 0.0 if not np.isfinite(F0) else F0
+                if not (F0 >= 0 and vmax > 0 and b > 0 and gamma > 0):
+                    raise ValueError(f"muscle {cn}.{d}: F0 >= 0, v_max, b, gamma > 0 required")
+                mus.append([i, sgn, F0, b / vmax, vmax, gamma, 0.0])
+                names.append(f"{cn}.{d}")
+        return coord, np.array(mus, float).reshape(-1, 7), tuple(names)
+
+    @property
+    def nmuscle(self) -> int:
+        return len(self.muscle_names)
+
+    # -- the run ----------------------------------------------------------------------------------
+    def run(self, duration: float, q0=None, v0=None, activation0=None, stimulation: Any = None,
+            tau: Any = None, environment: Environment | None = None, seed: int = 0,
+            record_every: float = 1e-3, motor_voltage: Any = None, motor_current0=None) -> Result:
+        """Integrate for ``duration`` seconds and return the recorded :class:`Result`.
+
+        Parameters
+        ----------
+        q0, v0 : (nq,), (nv,) initial state (default: the standing pose at rest).
+        activation0 : (nmuscle,) initial active states (default 0).
+        stimulation : muscle stimulation S ∈ [0, 1]: None (0), a scalar or (nmuscle,) constant,
+            a callable f(t) -> (nmuscle,), a ``(t, values)`` table, or {muscle name: value |
+            callable}; callables are sampled every ``record_every`` and interpolated linearly.
+        tau : prescribed generalized forces, same forms, (nv,) wide, labelled by coordinate.
+        environment : :class:`Environment` (default: the ground under the subject's feet when
+            the model has a subject, else none).
+        seed : seed of the stochastic forces (same seed, same run, bit for bit).
+        record_every : s between records (a multiple of ``dt`` for fixed-step integrators).
+        motor_voltage : voltages of the DC motors (same forms, nmotor wide).
+
+        Raises
+        ------
+        SimulationError : the run stopped early (non-finite state, step floor, no convergence);
+            its ``result`` holds what was recorded, the message names the time and coordinate.
+        """
+        cm, m = self.model, self.model.model
+        nq, nv = m.nq, m.nv
+        if not (np.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be positive, got {duration!r}")
+        if not (np.isfinite(record_every) and 0 < record_every):
+            raise ValueError(f"record_every must be positive, got {record_every!r}")
+        fixed = self.integrator != "dopri5"
+        if fixed:
+            ratio = record_every / self.dt
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                raise ValueError(f"record_every ({record_every}) must be a multiple of dt ({self.dt})")
+        q0 = cm.standing_pose() if q0 is None else np.asarray(q0, float)
+        v0 = np.zeros(nv) if v0 is None else np.asarray(v0, float)
+        nmus, nmot = self.nmuscle, len(self.motors)
+        a0 = np.zeros(nmus) if activation0 is None else np.broadcast_to(np.asarray(activation0, float), (nmus,))
+        i0 = np.zeros(nmot) if motor_current0 is None else np.broadcast_to(np.asarray(motor_current0, float), (nmot,))
+        for nm, x, n in (("q0", q0, nq), ("v0", v0, nv), ("activation0", a0, nmus)):
+            if x.shape != (n,):
+                raise ValueError(f"{nm} must have shape ({n},), got {x.shape}")
+            bad = np.flatnonzero(~np.isfinite(x))
+            if bad.size:
+                lab = m.coordinate_names[bad[0]] if nm != "activation0" else self.muscle_names[bad[0]]
+                raise ValueError(f"{nm} is not finite at {lab!r}")
+        grid = np.arange(0.0, duration + 0.5 * record_every, record_every)
+        stim, nstim_t = _table("stimulation", stimulation, nmus, grid, self.muscle_names, clip=(0.0, 1.0))
+        tau_tab, ntau_t = _table("tau", tau, nv, grid, m.coordinate_names)
+        u_tab, nu_t = _table("motor_voltage", motor_voltage, nmot, grid, [mo.coordinate for mo in self.motors])
+        if environment is None:
+            environment = Environment.standing() if m.subject is not None else Environment.none()
+        oMi = cm.forward_kinematics(q0)
+        env = environment.pack(m, q0, [(T[:3, :3], T[:3, 3]) for T in oMi])
+        npt = len(env["point_names"])
+        nrec = int(math.floor(duration / record_every + 1e-9)) + 1
+        cfg = dict.fromkeys(CFG, 0.0)
+        cfg.update(integrator=INTEGRATORS[self.integrator], h=self.dt, duration=float(duration),
+                   record_every=float(record_every), rtol=self.rtol, atol=self.atol, hmin=self.h_min,
+                   hmax=min(self.h_max, duration), seed=float(int(seed) % 2**53), nstim_t=nstim_t, ntau_t=ntau_t,
+                   npt=npt, nplane=len(env["planes"]), npair=len(env["pairs"]), nbelt=len(env["belts"]),
+                   nframe=env["nframe"], nframe_t=env["nframe_t"], nmot=nmot, nu_t=nu_t,
+                   max_steps=float(self.max_steps), noise=float(self.integrator in _STOCHASTIC), nmus=nmus,
+                   nrec=nrec, rom_k=self.rom_stiffness, rom_w=self.rom_width, ecc_n=self.eccentric_max,
+                   fp_tol=self.fixed_point_tol, fp_maxit=float(self.fixed_point_maxit))
+        cfg_arr = np.array([cfg[k] for k in CFG], float)
+        y0 = np.concatenate([q0, v0, a0, i0, [0.0]])
+        noise = self.noise if self.integrator in _STOCHASTIC else np.zeros(nv)
+        flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
+        args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
+                env["pairs"], env["belts"], env["frames"], noise, self._mot, u_tab]
+        args = [flat(a) for a in args]
+        nb = m.nbody
+        outs = [np.zeros(nrec), np.zeros((nrec, nq)), np.zeros((nrec, nv)), np.zeros((nrec, max(nmus, 1))),
+                np.zeros((nrec, nb, 6)), np.zeros((nrec, max(npt, 1), 3)), np.zeros(nrec), np.zeros(nrec),
+                np.zeros((nrec, max(nmot, 1))), np.zeros(8)]
+        sz_w, sz_iw = ctypes.c_longlong(0), ctypes.c_longlong(0)
+        if self._work(cfg_arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(sz_w), ctypes.byref(sz_iw)):
+            raise RuntimeError("sim_work failed")
+        from .._native import call_raw
+
+        t0 = time.perf_counter()
+        rc = call_raw(self._addr, args, outs, sz_iw.value, sz_w.value)
+        wall = time.perf_counter() - t0
+        if rc != 0:
+            raise RuntimeError(f"the compiled simulator returned error code {rc}")
+        st = outs[9]
+        n = int(st[5])
+        res = Result(t=outs[0][:n], q=outs[1][:n], v=outs[2][:n], activation=outs[3][:n, :nmus],
+                     joint_wrench=outs[4][:n], contact_force=outs[5][:n, :npt], energy=outs[6][:n],
+                     work=outs[7][:n], motor_current=outs[8][:n, :nmot], coordinate_names=m.coordinate_names,
+                     joint_names=m.joint_names, muscle_names=self.muscle_names, point_names=env["point_names"],
+                     info={"integrator": self.integrator, "steps": int(st[3]), "rejected": int(st[4]),
+                           "seed": int(seed), "wall_time": wall, "status": int(st[0]), "t_end": float(st[1]),
+                           "dt": self.dt, "last_step": float(st[6])})
+        status = int(st[0])
+        if status != 0:
+            idx = int(st[2])
+            raise SimulationError(f"the run stopped at t = {st[1]:.6g} s: {_STATUS.get(status, status)}"
+                                  + (f", first at {self._state_label(idx)}" if idx >= 0 else "")
+                                  + f"; {n} records kept in .result", res)
+        return res
+
+    def _state_label(self, idx: int) -> str:
+        m = self.model.model
+        nq = m.nq
+        if idx < nq:
+            return f"coordinate {m.coordinate_names[idx]!r}"
+        if idx < 2 * nq:
+            return f"rate of {m.coordinate_names[idx - nq]!r}"
+        idx -= 2 * nq
+        if idx < self.nmuscle:
+            return f"activation of {self.muscle_names[idx]!r}"
+        idx -= self.nmuscle
+        if idx < len(self.motors):
+            return f"current of motor on {self.motors[idx].coordinate!r}"
+        return "the work integral"
+
+
+
