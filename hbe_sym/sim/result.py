@@ -204,7 +204,8 @@ class Result:
                 lines.append(f"  peak total contact force {f[j]:.4g} N at t = {self.t[j]:.4g} s")
         if self.info:
             keys = ("integrator", "status", "steps", "rejected", "seed", "wall_time")
-            shown = ", ".join(f"{k} = {self.info[k]}" for k in keys if k in self.info)
+            shown = ", ".join(f"{k} = {self.info[k]:.4g}" if isinstance(self.info[k], float)
+                              else f"{k} = {self.info[k]}" for k in keys if k in self.info)
             if shown:
                 lines.append("  " + shown)
         return "\n".join(lines)
@@ -330,7 +331,10 @@ class Result:
             if "meta" not in z.files:
                 raise ResultFormatError(f"{path}: no 'meta' member; not an {FORMAT_NAME} archive")
             try:
-                meta = json.loads(str(z["meta"][()]))
+                meta = z["meta"]
+                if meta.dtype.kind != "U" or meta.ndim != 0:
+                    raise ValueError(f"dtype {meta.dtype}, shape {meta.shape}; expected a unicode string")
+                meta = json.loads(str(meta[()]))
             except (ValueError, TypeError) as e:
                 raise ResultFormatError(f"{path}: 'meta' is not a JSON document ({e})") from None
             if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
@@ -342,7 +346,11 @@ class Result:
             missing = [k for k in ARRAY_FIELDS if k not in z.files]
             if missing:
                 raise ResultFormatError(f"{path}: missing array(s) {', '.join(missing)}")
-            arrays = {k: z[k] for k in ARRAY_FIELDS}
+            try:
+                arrays = {k: z[k] for k in ARRAY_FIELDS}
+            except ValueError as e:  # object arrays need a pickle: refused
+                raise ResultFormatError(f"{path}: unreadable array ({e}); the format holds numeric "
+                                        "arrays only") from None
         names = {}
         for k in NAME_FIELDS:
             v = meta.get(k, [])
