@@ -9,6 +9,8 @@ import pytest
 
 from hbe_sym.fuzzy import FuzzyError, FuzzyNumber, FuzzySet, GaussianFuzzy, TriangularFuzzy
 
+trapezoid = getattr(np, "trapezoid", None) or np.trapz   # numpy < 2 has only trapz
+
 NUMBERS = {
     "tri": TriangularFuzzy(1.0, 2.0, 4.0),
     "tri_right": TriangularFuzzy(1.0, 1.0, 3.0),
@@ -53,7 +55,7 @@ def test_triangular_values():
     # centroid against quadrature of x μ(x)
     x = np.linspace(1, 4, 300001)
     mu = f.membership(x)
-    assert np.trapezoid(x * mu, x) / np.trapezoid(mu, x) == pytest.approx(f.centroid(), rel=1e-8)
+    assert trapezoid(x * mu, x) / trapezoid(mu, x) == pytest.approx(f.centroid(), rel=1e-8)
 
 
 @pytest.mark.parametrize("name", NUMBERS)
@@ -93,7 +95,7 @@ def test_gaussian_cut_closed_form():
     assert g.alpha_cut(0.01)[1] == pytest.approx(1 + 0.4 * math.sqrt(-2 * math.log(0.01)))
     x = np.linspace(0.5, 6, 400001)                      # truncated-normal centroid
     mu = g.membership(x)
-    assert np.trapezoid(x * mu, x) / np.trapezoid(mu, x) == pytest.approx(g.centroid(), rel=1e-7)
+    assert trapezoid(x * mu, x) / trapezoid(mu, x) == pytest.approx(g.centroid(), rel=1e-7)
 
 
 def test_from_relative():
