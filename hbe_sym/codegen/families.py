@@ -145,11 +145,14 @@ def build_families(model, prefix: str) -> list:
         ("crba_data", ca.Function(f"{prefix}_crba_data", [q, p], [dense(data)]), ["q", "p"], ["data"]),
     ]))
     # what the compiled simulator needs: dynamics with external wrenches (6 per body, body
-    # frame at the body origin), body states, joint wrenches
+    # frame at the body origin), the implicit step's solve, body states, joint wrenches
     fext = ca.SX.sym("fext", 6 * model.nbody)
     fl = lst(fext)
     fe = [fl[6 * i: 6 * i + 6] for i in range(model.nbody)]
     a_ext = derive.aba(model, ql, vl, ul, pl, bk=bk, f_ext=fe)
+    # (M(q) + diag(arm)) x = b, the linear solve of the implicit step, by the ABA with armature
+    arm = ca.SX.sym("arm", model.nv)
+    x_arm = derive.aba(model, ql, None, ul, pl, bk=bk, gravity=False, armature=lst(arm))
     states = derive.body_states(model, ql, vl, pl, bk=bk)
     flat_states = []
     for r, o, vo, w in states:
@@ -158,6 +161,8 @@ def build_families(model, prefix: str) -> list:
     fam.append(Family("sim", [
         ("fd_ext", ca.Function(f"{prefix}_fd_ext", [q, v, u, fext, p], [dense(a_ext)]),
          ["q", "v", "tau", "fext", "p"], ["a"]),
+        ("solve_arm", ca.Function(f"{prefix}_solve_arm", [q, u, arm, p], [dense(x_arm)]),
+         ["q", "b", "arm", "p"], ["x"]),
         ("body_state", ca.Function(f"{prefix}_body_state", [q, v, p], [dense(flat_states)]),
          ["q", "v", "p"], ["state"]),
         ("joint_wrench", ca.Function(f"{prefix}_joint_wrench", [q, v, u, fext, p],

@@ -231,9 +231,9 @@ def crba(model, q, params=None, bk=None) -> list:
     return M
 
 
-def spd_solve(D: list, b: list) -> list:
-    """Solve D x = b for a small symmetric positive-definite D by LDLᵀ (no pivoting, no sqrt)."""
-    n = len(b)
+def ldl(D: list) -> tuple:
+    """LDLᵀ factors (L unit lower rows, d) of a small symmetric positive-definite D (no sqrt)."""
+    n = len(D)
     L = [[0.0] * n for _ in range(n)]
     d = [0.0] * n
     for j in range(n):
@@ -247,6 +247,13 @@ def spd_solve(D: list, b: list) -> list:
             for k in range(j):
                 s = s - L[i][k] * L[j][k] * d[k]
             L[i][j] = s / d[j]
+    return L, d
+
+
+def ldl_solve(factors: tuple, b: list) -> list:
+    """Solve with the factors of :func:`ldl`."""
+    L, d = factors
+    n = len(b)
     y = list(b)
     for i in range(n):
         for k in range(i):
@@ -259,6 +266,52 @@ def spd_solve(D: list, b: list) -> list:
             s = s - L[k][i] * x[k]
         x[i] = s
     return x
+
+
+def spd_solve(D: list, b: list) -> list:
+    """Solve D x = b for a small symmetric positive-definite D by LDLᵀ (no pivoting, no sqrt)."""
+    return ldl_solve(ldl(D), b)
+
+
+def _sym_rot(r: list, a: list) -> list:
+    """R A Rᵀ for a symmetric A (upper triangle computed, mirrored)."""
+    t = sp.mm(r, a)
+    out = [[0.0] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(i, 3):
+            out[i][j] = t[i][0] * r[j][0] + t[i][1] * r[j][1] + t[i][2] * r[j][2]
+            out[j][i] = out[i][j]
+    return out
+
+
+def _spatial_to_parent(r: list, p: list, I6: list) -> list:
+    """X*ᵀ I X for a symmetric 6×6 spatial inertia (rows, [v, ω] order) of a child in its
+    parent: with A, B, C its blocks and A_r = R A Rᵀ etc. (Featherstone 2008, eq. 2.66),
+    [[A_r, B_r − A_r p̂], [·ᵀ, C_r + p̂ B_r − B_rᵀ p̂ − p̂ A_r p̂]]."""
+    A = [row[:3] for row in I6[:3]]
+    B = [row[3:] for row in I6[:3]]
+    C = [row[3:] for row in I6[3:]]
+    Ar, Cr = _sym_rot(r, A), _sym_rot(r, C)
+    Br = sp.mm(sp.mm(r, B), sp.transpose(r))
+    ps = sp.skew(p)
+    Ap = sp.mm(Ar, ps)
+    TR = [[Br[i][j] - Ap[i][j] for j in range(3)] for i in range(3)]
+    pB = sp.mm(ps, Br)
+    pAp = sp.mm(ps, Ap)
+    BR = [[0.0] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(i, 3):
+            # p̂ B_r − B_rᵀ p̂ = p̂ B_r + (p̂ B_r)ᵀ
+            BR[i][j] = Cr[i][j] + pB[i][j] + pB[j][i] - pAp[i][j]
+            BR[j][i] = BR[i][j]
+    out = [[0.0] * 6 for _ in range(6)]
+    for i in range(3):
+        for j in range(3):
+            out[i][j] = Ar[i][j]
+            out[i][3 + j] = TR[i][j]
+            out[3 + j][i] = TR[i][j]
+            out[3 + i][3 + j] = BR[i][j]
+    return out
 
 
 def _inertia6(inertia: tuple) -> list:
@@ -344,32 +397,34 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
             continue
         Ia = IA[i] if IA[i] is not None else _inertia6(P.inertia(i))
         Ui = [_mat6_apply(Ia, s) for s in jd.S]  # columns I^A S
-        D = [[sum((jd.S[r][c] * Ui[s][c] for c in range(6)), 0.0) for s in range(k)] for r in range(k)]
+        D = [[0.0] * k for _ in range(k)]
+        for r in range(k):
+            for s in range(r, k):
+                D[r][s] = sum((jd.S[r][c] * Ui[s][c] for c in range(6)), 0.0)
+                D[s][r] = D[r][s]
         if arm is not None:
             for r in range(k):
                 D[r][r] = D[r][r] + arm[o + r]
         ui = sp.sub(ti, jd.St_force(pA[i]))
-        U[i], Dsolve[i], u[i] = Ui, D, ui
+        fac = ldl(D) if k > 0 else None
+        U[i], Dsolve[i], u[i] = Ui, fac, ui
         if par >= 0 and k > 0:
-            # I^a = I^A - U D^-1 U^T ; p^a = p^A + I^a c + U D^-1 u
-            Dinv_Ut = [spd_solve(D, [Ui[s][r] for s in range(k)]) for r in range(6)]  # rows r: D^-1 U^T e_r
-            Iaa = [[Ia[r][c] - sum((Ui[s][r] * Dinv_Ut[c][s] for s in range(k)), 0.0) for c in range(6)]
-                   for r in range(6)]
-            Dinv_u = spd_solve(D, ui)
+            # I^a = I^A - U D^-1 U^T ; p^a = p^A + I^a c + U D^-1 u  (one factorization of D)
+            Dinv_Ut = [ldl_solve(fac, [Ui[s][r] for s in range(k)]) for r in range(6)]  # D^-1 U^T e_r
+            Iaa = [[0.0] * 6 for _ in range(6)]
+            for r in range(6):
+                for c in range(r, 6):
+                    Iaa[r][c] = Ia[r][c] - sum((Ui[s][r] * Dinv_Ut[c][s] for s in range(k)), 0.0)
+                    Iaa[c][r] = Iaa[r][c]
+            Dinv_u = ldl_solve(fac, ui)
             pa = sp.add(sp.add(pA[i], _mat6_apply(Iaa, cbias[i])),
                         [sum((Ui[s][r] * Dinv_u[s] for s in range(k)), 0.0) for r in range(6)])
         elif par >= 0:
             Iaa = Ia
             pa = sp.add(pA[i], _mat6_apply(Ia, cbias[i]))
         if par >= 0:
-            # transform to the parent: X^T I^a X (force_to_parent of I^a applied to motions from the parent)
-            cols = []
-            for e in range(6):
-                ev = [0.0] * 6
-                ev[e] = 1.0
-                m_child = sp.motion_to_child(jd.R, jd.p, ev)
-                cols.append(sp.force_to_parent(jd.R, jd.p, _mat6_apply(Iaa, m_child)))
-            Ip = [[cols[c][r] for c in range(6)] for r in range(6)]
+            # the articulated inertia seen from the parent
+            Ip = _spatial_to_parent(jd.R, jd.p, Iaa)
             base = IA[par] if IA[par] is not None else _inertia6(P.inertia(par))
             IA[par] = [[base[r][c] + Ip[r][c] for c in range(6)] for r in range(6)]
             pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
@@ -400,7 +455,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
             continue
         Ui = U[i]
         rhs = sp.sub(u[i], [sum((Ui[s][r] * ai[r] for r in range(6)), 0.0) for s in range(k)])
-        qi = spd_solve(Dsolve[i], rhs)
+        qi = ldl_solve(Dsolve[i], rhs)
         qdd[o: o + k] = qi
         for s in range(k):
             ai = sp.add(ai, sp.scale(qi[s], jd.S[s]))

@@ -10,6 +10,10 @@ Integrators (all in ``templates/sim.c.j2``):
                      Hermite interpolation at the record times;
 ``"symplectic"``     Störmer-Verlet on Hamilton's equations (q, p), fixed step, implicit parts by
                      fixed-point iteration; second order and symplectic for conservative forces;
+``"implicit"``       linearly implicit ROS2 (Rosenbrock-W, order 2, L-stable), fixed step, for the
+                     stiff disc springs and joint dampers: its Jacobian comes from structure (the
+                     passive and muscle forces are per coordinate, so diagonal) and its linear
+                     solve is an ABA with armature, (M + D) x = b, in O(n);
 ``"euler"``          explicit Euler (first order; a reference);
 ``"euler-maruyama"`` Euler-Maruyama for the stochastic forces B dW (strong order 1/2);
 ``"heun"``           stochastic Heun (strong order 1 for the additive noise used here).
@@ -34,7 +38,7 @@ from .result import Result
 
 __all__ = ["Simulator", "SimulationError", "DCMotor", "INTEGRATORS"]
 
-INTEGRATORS = {"rk4": 0, "dopri5": 1, "symplectic": 2, "euler-maruyama": 3, "heun": 4, "euler": 5}
+INTEGRATORS = {"rk4": 0, "dopri5": 1, "symplectic": 2, "euler-maruyama": 3, "heun": 4, "euler": 5, "implicit": 6}
 _STOCHASTIC = ("euler-maruyama", "heun")
 _STATUS = {1: "the state became non-finite", 2: "the step size fell below h_min", 3: "max_steps was reached",
            4: "the symplectic step's fixed-point iteration did not converge"}
