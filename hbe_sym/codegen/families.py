@@ -151,8 +151,26 @@ def build_families(model, prefix: str) -> list:
     fe = [fl[6 * i: 6 * i + 6] for i in range(model.nbody)]
     a_ext = derive.aba(model, ql, vl, ul, pl, bk=bk, f_ext=fe)
     # (M(q) + diag(arm)) x = b, the linear solve of the implicit step, by the ABA with armature
+    # (M(q) + diag(arm) + Σ J_bᵀ Y_b J_b) x = b + Σ J_bᵀ f_b: the linear solve of the implicit
+    # step, by the ABA with armature and added body inertias (contact dampers); Y_b packed as
+    # the upper triangle (21) of a symmetric 6×6, body frame at the body origin
     arm = ca.SX.sym("arm", model.nv)
-    x_arm = derive.aba(model, ql, None, ul, pl, bk=bk, gravity=False, armature=lst(arm))
+    ysym = ca.SX.sym("Y", 21 * model.nbody)
+    yl = lst(ysym)
+    added = []
+    for i in range(model.nbody):
+        blk = yl[21 * i: 21 * i + 21]
+        Y6 = [[0.0] * 6 for _ in range(6)]
+        k = 0
+        for r in range(6):
+            for c in range(r, 6):
+                Y6[r][c] = Y6[c][r] = blk[k]
+                k += 1
+        added.append(Y6)
+    fext2 = ca.SX.sym("fext", 6 * model.nbody)
+    f2 = lst(fext2)
+    x_arm = derive.aba(model, ql, None, ul, pl, bk=bk, gravity=False, armature=lst(arm), added_inertia=added,
+                       f_ext=[f2[6 * i: 6 * i + 6] for i in range(model.nbody)])
     states = derive.body_states(model, ql, vl, pl, bk=bk)
     flat_states = []
     for r, o, vo, w in states:
@@ -161,8 +179,8 @@ def build_families(model, prefix: str) -> list:
     fam.append(Family("sim", [
         ("fd_ext", ca.Function(f"{prefix}_fd_ext", [q, v, u, fext, p], [dense(a_ext)]),
          ["q", "v", "tau", "fext", "p"], ["a"]),
-        ("solve_arm", ca.Function(f"{prefix}_solve_arm", [q, u, arm, p], [dense(x_arm)]),
-         ["q", "b", "arm", "p"], ["x"]),
+        ("solve_arm", ca.Function(f"{prefix}_solve_arm", [q, u, arm, ysym, fext2, p], [dense(x_arm)]),
+         ["q", "b", "arm", "Y", "fext", "p"], ["x"]),
         ("body_state", ca.Function(f"{prefix}_body_state", [q, v, p], [dense(flat_states)]),
          ["q", "v", "p"], ["state"]),
         ("joint_wrench", ca.Function(f"{prefix}_joint_wrench", [q, v, u, fext, p],

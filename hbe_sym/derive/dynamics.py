@@ -341,7 +341,8 @@ def _rigid_inverse_apply(inertia_com: tuple, w: list) -> list:
     return lin + alpha
 
 
-def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None, armature=None) -> list:
+def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None, armature=None,
+        added_inertia=None) -> list:
     """Forward dynamics a = (M + diag(armature))⁻¹ (τ − C v − g + Σ Jᵀ f_ext) by the ABA.
 
     Follows Featherstone's Table 7.1 with two structural shortcuts that are exact:
@@ -357,6 +358,10 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
     step): joint by joint it enters Featherstone's D = Sᵀ I^A S + diag(armature), so the
     joints it touches take the general path.
 
+    ``added_inertia`` (nbody lists of 6×6 rows, symmetric, body frame at the body origin, [v, ω]
+    order) adds Σ_b J_bᵀ Y_b J_b to M: a body-attached linear damper or spring seen by an
+    implicit step (a contact point's Y = Xᵀ C X) enters as extra spatial inertia of its body.
+
     Returns
     -------
     list (nv,) of coordinate accelerations.
@@ -368,7 +373,15 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
     g = P.gravity
     arm = None if armature is None else list(armature)
     # a joint with armature is not "full" in the structural sense: its D gains a diagonal
-    full = [jd.full and arm is None for jd in js]
+    full = [jd.full and arm is None and added_inertia is None for jd in js]
+
+    def inertia6(i):
+        I6 = _inertia6(P.inertia(i))
+        if added_inertia is None:
+            return I6
+        Y = added_inertia[i]
+        return [[I6[r][c] + Y[r][c] for c in range(6)] for r in range(6)]
+
     vel, cbias = [None] * nb, [None] * nb
     IA = [None] * nb  # articulated inertia (6x6 rows) or None while still rigid
     pA = [None] * nb
@@ -395,7 +408,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
                 pa = jd.Sinv_T(ti)
                 pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
             continue
-        Ia = IA[i] if IA[i] is not None else _inertia6(P.inertia(i))
+        Ia = IA[i] if IA[i] is not None else inertia6(i)
         Ui = [_mat6_apply(Ia, s) for s in jd.S]  # columns I^A S
         D = [[0.0] * k for _ in range(k)]
         for r in range(k):
@@ -425,7 +438,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
         if par >= 0:
             # the articulated inertia seen from the parent
             Ip = _spatial_to_parent(jd.R, jd.p, Iaa)
-            base = IA[par] if IA[par] is not None else _inertia6(P.inertia(par))
+            base = IA[par] if IA[par] is not None else inertia6(par)
             IA[par] = [[base[r][c] + Ip[r][c] for c in range(6)] for r in range(6)]
             pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
     # pass 3: accelerations, root to leaves
