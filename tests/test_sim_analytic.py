@@ -58,6 +58,8 @@ def models(small_cache):
         "slide_g": build(_block("slide_tz_g", ("tz",), mass=OSC_M)),
         # one rotational coordinate, no gravity (muscles, motors)
         "spin": build(_block("spin_rx", ("rx",), gravity=NO_GRAVITY)),
+        # the same, clamped by a huge inertia (DC motor)
+        "spin_heavy": build(_block("spin_rx_heavy", ("rx",), inertia=(1e9, 1e9, 1e9), gravity=NO_GRAVITY)),
         # a free rigid block: six coordinates under gravity
         "free": build(_block("free6", "all", mass=3.0, inertia=(0.05, 0.08, 0.11))),
         "pendulum": build(examples.pendulum()),
@@ -520,17 +522,38 @@ def test_bad_inputs(models):
 
 
 # -- DC motor -------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("inertia", [(0.01, 0.02, 0.03), (1e9, 1e9, 1e9)])
-def test_dc_motor_current(models, small_cache, inertia):
-    """l i' + R i = u with no back-EMF: i(t) = (u/R)(1 - exp(-R t / l)), however the body moves."""
-    cm = models["spin"] if inertia[0] < 1 else hbe_sym.build(_block("spin_heavy", ("rx",), inertia=inertia,
-                                                                    gravity=NO_GRAVITY), cache=small_cache)
+@pytest.mark.parametrize("model, back_emf", [("spin", 0.0), ("spin_heavy", 0.0), ("spin_heavy", 0.5)])
+def test_dc_motor_current(models, model, back_emf):
+    """l i' + R i + C q' = u: with C = 0 (or q' ~ 0 under a huge inertia)
+    i(t) = (u/R)(1 - exp(-R t / l)), and the torque i drives I q'' = i."""
+    cm = models[model]
     l, R, u = 0.02, 2.0, 6.0
     sim = Simulator(cm, integrator="dopri5", rtol=1e-10, atol=1e-12,
-                    motors=[DCMotor("j_rx", inductance=l, resistance=R, back_emf=0.0, damping=0.0)])
+                    motors=[DCMotor("j_rx", inductance=l, resistance=R, back_emf=back_emf, damping=0.0)])
     r = sim.run(0.1, q0=[0.0], v0=[0.0], motor_voltage=u, record_every=1e-3)
+    assert r.motor_current.shape == (101, 1)
     np.testing.assert_allclose(r.motor_current[:, 0], u / R * (1 - np.exp(-R * r.t / l)), atol=1e-9)
-    # torque = current: the rate follows  I q'' = i
-    I = inertia[0]
+    I = cm.model.body_inertia[0, 0, 0]
     expect_v = u / R * (r.t - l / R * (1 - np.exp(-R * r.t / l))) / I
     np.testing.assert_allclose(r.v[:, 0], expect_v, atol=1e-8 * max(1.0, np.max(np.abs(expect_v))))
+    # the electrical power u i is not in the mechanical balance; the torque's work is
+    np.testing.assert_allclose(r.energy - r.energy[0], r.work, atol=1e-9)
+
+
+def test_dc_motor_with_back_emf_linear_closed_form(models):
+    """Coupled: l i' = u - R i - C q', I q'' = i - B q' is linear: x(t) = x* + exp(A t)(x0 - x*)."""
+    from scipy.linalg import expm
+
+    cm = models["spin"]
+    l, R, C, B, u = 0.05, 2.0, 0.3, 0.01, 6.0
+    I = cm.model.body_inertia[0, 0, 0]
+    sim = Simulator(cm, integrator="dopri5", rtol=1e-10, atol=1e-12,
+                    motors=[DCMotor("j_rx", inductance=l, resistance=R, back_emf=C, damping=B)])
+    r = sim.run(0.5, q0=[0.0], v0=[0.0], motor_voltage=u, record_every=5e-3)
+    A = np.array([[-R / l, -C / l], [1.0 / I, -B / I]])
+    xs = -np.linalg.solve(A, [u / l, 0.0])
+    x = np.array([xs + expm(A * t) @ (-xs) for t in r.t])
+    np.testing.assert_allclose(r.motor_current[:, 0], x[:, 0], atol=1e-8 * np.max(np.abs(x[:, 0])))
+    np.testing.assert_allclose(r.v[:, 0], x[:, 1], atol=1e-8 * np.max(np.abs(x[:, 1])))
+    # steady state: i* = B q'*, u = R i* + C q'*, so q'* = u / (R B + C)
+    assert x[-1, 1] == pytest.approx(u / (C + R * B), rel=1e-3)
