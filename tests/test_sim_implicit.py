@@ -75,3 +75,24 @@ def test_joint_wrench_of_a_hanging_pendulum(compiled_small):
     np.testing.assert_allclose(w[:, 2], 1.0 * 9.81, rtol=1e-12)
     np.testing.assert_allclose(w[:, [0, 1, 3, 4, 5]], 0.0, atol=1e-12)
     np.testing.assert_allclose(r.energy, r.energy[0], atol=1e-12)
+
+
+def test_rotor_inertia_joins_the_mass_matrix(compiled_small):
+    """A motor's rotor inertia J on the pendulum's pivot: (I + J) θ̈ = −m g l sin θ + i."""
+    from hbe_sym.sim import DCMotor
+
+    cm = compiled_small["pendulum"]
+    I = cm.mass_matrix(np.zeros(1))[0, 0]
+    J = 0.7
+    mot = DCMotor("pivot_rx", inductance=1e-3, resistance=2.0, back_emf=0.0, damping=0.0, rotor_inertia=J)
+    for integ in ("rk4", "implicit"):
+        r = Simulator(cm, integrator=integ, dt=1e-4, motors=[mot]).run(
+            0.3, q0=[0.4], environment=Environment.none(), record_every=1e-2, motor_voltage=0.0)
+        # the same pendulum with its inertia raised by J, no motor
+        heavy = cm.model.replace(body_inertia=cm.model.body_inertia + np.diag([J, J, 0.0]))
+        ref = Simulator(cm.with_subject(heavy), integrator="rk4", dt=1e-4).run(
+            0.3, q0=[0.4], environment=Environment.none(), record_every=1e-2)
+        assert abs(I + J - cm.with_subject(heavy).mass_matrix(np.zeros(1))[0, 0]) < 1e-12
+        tol = 1e-9 if integ == "rk4" else 1e-5
+        np.testing.assert_allclose(r.q[:, 0], ref.q[:, 0], atol=tol)
+        assert np.abs(r.q[:, 0] - r.q[0, 0]).max() > 0.05

@@ -40,7 +40,7 @@ __all__ = ["Simulator", "SimulationError", "DCMotor", "INTEGRATORS"]
 
 INTEGRATORS = {"rk4": 0, "dopri5": 1, "symplectic": 2, "euler-maruyama": 3, "heun": 4, "euler": 5, "implicit": 6}
 _STOCHASTIC = ("euler-maruyama", "heun")
-_STATUS = {1: "the state became non-finite", 2: "the step size fell below h_min", 3: "max_steps was reached",
+_STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the step size fell below h_min", 3: "max_steps was reached",
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
        "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit").split()
@@ -56,10 +56,11 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class DCMotor:
-    """The paper's hybrid actuator on one coordinate: l i' + R i + C q̇ = u, torque i − B q̇.
+    """The paper's hybrid actuator on one coordinate: l i' + R i + C q̇ = u, torque i − J q̈ − B q̇.
 
     Attributes: coordinate name, inductance l (H), resistance R (Ω), back-EMF constant C
-    (V s/rad), viscous damping B (N m s/rad). Torque per ampere is 1 (as in the paper).
+    (V s/rad), viscous damping B (N m s/rad), rotor inertia J (kg m², reflected to the
+    coordinate; it joins the mass matrix). Torque per ampere is 1 (as in the paper).
     """
 
     coordinate: str
@@ -67,6 +68,7 @@ class DCMotor:
     resistance: float = 1.0
     back_emf: float = 0.1
     damping: float = 0.0
+    rotor_inertia: float = 0.0
 
 
 def _table(name: str, value: Any, width: int, t_grid: np.ndarray, labels: Sequence[str] | None = None,
@@ -159,9 +161,12 @@ class Simulator:
         for mo in self.motors:
             if mo.coordinate not in m.coordinate_names:
                 raise ValueError(f"motor on unknown coordinate {mo.coordinate!r}")
-            if not (mo.inductance > 0 and mo.resistance >= 0 and mo.back_emf >= 0 and mo.damping >= 0):
-                raise ValueError(f"motor {mo.coordinate}: inductance > 0, resistance, back_emf, damping >= 0")
-            mot.append([m.coordinate_id(mo.coordinate), mo.inductance, mo.resistance, mo.back_emf, mo.damping, 0.0])
+            if not (mo.inductance > 0 and mo.resistance >= 0 and mo.back_emf >= 0 and mo.damping >= 0
+                    and mo.rotor_inertia >= 0):
+                raise ValueError(f"motor {mo.coordinate}: inductance > 0; resistance, back_emf, damping, "
+                                 "rotor_inertia >= 0")
+            mot.append([m.coordinate_id(mo.coordinate), mo.inductance, mo.resistance, mo.back_emf, mo.damping,
+                        mo.rotor_inertia])
         self._mot = np.array(mot, float).reshape(-1, 6)
         addr, dll = model.library.raw["sim"]
         self._addr = addr
