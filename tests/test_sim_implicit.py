@@ -96,3 +96,15 @@ def test_rotor_inertia_joins_the_mass_matrix(compiled_small):
         tol = 1e-9 if integ == "rk4" else 1e-5
         np.testing.assert_allclose(r.q[:, 0], ref.q[:, 0], atol=tol)
         assert np.abs(r.q[:, 0] - r.q[0, 0]).max() > 0.05
+
+
+def test_time_dependent_noise(slider):
+    """B(t) switched on at t = 0.5 s: before it the motion is deterministic, after it is not."""
+    table = (np.array([0.0, 0.5, 0.5 + 1e-9, 1.0]), np.array([[0.0], [0.0], [3.0], [3.0]]))
+    runs = [Simulator(slider, integrator="heun", dt=1e-3, noise=table).run(
+        1.0, q0=[0.0], environment=Environment.none(), record_every=1e-2, seed=s) for s in (1, 2)]
+    before = runs[0].t <= 0.5
+    np.testing.assert_array_equal(runs[0].v[before], 0.0)
+    assert np.abs(runs[0].v[~before] - runs[1].v[~before]).max() > 1e-3
+    with pytest.raises(ValueError, match="noise"):
+        Simulator(slider, integrator="heun", noise=-1.0).run(0.1, environment=Environment.none())

@@ -119,8 +119,11 @@ class Simulator:
     model : CompiledModel.  integrator : one of :data:`INTEGRATORS`.
     dt : s, step of the fixed-step integrators (and the first trial step of dopri5).
     rtol, atol : dopri5 tolerances.  h_min, h_max : dopri5 step bounds.
-    noise : B of the stochastic forces B dW on the momenta: a scalar or (nv,) (N s^½ per
-        coordinate); only the stochastic integrators use it.
+    noise : the diagonal of B in the stochastic forces B(t) dW on the momenta (N s^½ per
+        coordinate): a scalar, an (nv,) array, a ``(t, values (T, nv))`` table, a callable
+        f(t) -> (nv,) (sampled every ``record_every``), or {coordinate: value | callable};
+        only the stochastic integrators use it. (B depends on time, not on the state: the
+        noise is additive, for which Heun's scheme has strong order 1.)
     passive : dict of per-coordinate arrays overriding the subject's (keys of
         ``Subject.coordinate_arrays``).  motors : list of :class:`DCMotor`.
     rom_stiffness, rom_width : range-of-motion barrier K (N m) and width w (rad):
@@ -151,10 +154,11 @@ class Simulator:
         self.fixed_point_tol, self.fixed_point_maxit = float(fixed_point_tol), int(fixed_point_maxit)
         m = model.model
         nv = m.nv
-        noise = np.zeros(nv) if noise is None else np.broadcast_to(np.asarray(noise, float), (nv,)).copy()
-        if not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise ValueError("noise must be non-negative and finite")
         self.noise = noise
+        if noise is not None and not callable(noise) and not isinstance(noise, (Mapping, tuple)):
+            arr = np.asarray(noise, float)
+            if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (nv,)):
+                raise ValueError(f"noise must be a scalar, ({nv},), a (t, values) table, a callable or a mapping")
         self._coord, self._mus, self.muscle_names = self._coordinate_tables(m, passive or {})
         self.motors = list(motors)
         mot = []
@@ -281,6 +285,9 @@ class Simulator:
         stim, nstim_t = _table("stimulation", stimulation, nmus, grid, self.muscle_names, clip=(0.0, 1.0))
         tau_tab, ntau_t = _table("tau", tau, nv, grid, m.coordinate_names)
         u_tab, nu_t = _table("motor_voltage", motor_voltage, nmot, grid, [mo.coordinate for mo in self.motors])
+        stochastic = self.integrator in _STOCHASTIC and self.noise is not None
+        noise_tab, nnoise_t = _table("noise", self.noise if stochastic else None, nv, grid, m.coordinate_names,
+                                     clip=(0.0, np.inf))
         if environment is None:
             environment = Environment.standing() if m.subject is not None else Environment.none()
         oMi = cm.forward_kinematics(q0)
@@ -293,15 +300,14 @@ class Simulator:
                    hmax=min(self.h_max, duration), seed=float(int(seed) % 2**53), nstim_t=nstim_t, ntau_t=ntau_t,
                    npt=npt, nplane=len(env["planes"]), npair=len(env["pairs"]), nbelt=len(env["belts"]),
                    nframe=env["nframe"], nframe_t=env["nframe_t"], nmot=nmot, nu_t=nu_t,
-                   max_steps=float(self.max_steps), noise=float(self.integrator in _STOCHASTIC), nmus=nmus,
+                   max_steps=float(self.max_steps), noise=float(nnoise_t), nmus=nmus,
                    nrec=nrec, rom_k=self.rom_stiffness, rom_w=self.rom_width, ecc_n=self.eccentric_max,
                    fp_tol=self.fixed_point_tol, fp_maxit=float(self.fixed_point_maxit))
         cfg_arr = np.array([cfg[k] for k in CFG], float)
         y0 = np.concatenate([q0, v0, a0, i0, [0.0]])
-        noise = self.noise if self.integrator in _STOCHASTIC else np.zeros(nv)
         flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
         args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
-                env["pairs"], env["belts"], env["frames"], noise, self._mot, u_tab]
+                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab]
         args = [flat(a) for a in args]
         nb = m.nbody
         outs = [np.zeros(nrec), np.zeros((nrec, nq)), np.zeros((nrec, nv)), np.zeros((nrec, max(nmus, 1))),
