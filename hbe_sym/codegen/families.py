@@ -175,7 +175,7 @@ def build_families(model, prefix: str) -> list:
     flat_states = []
     for r, o, vo, w in states:
         flat_states += [x for row in r for x in row] + list(o) + list(vo) + list(w)
-    _, wrenches = derive.rnea(model, ql, vl, ul, pl, bk=bk, f_ext=fe, return_wrench=True)
+    tau_ext, wrenches = derive.rnea(model, ql, vl, ul, pl, bk=bk, f_ext=fe, return_wrench=True)
     fam.append(Family("sim", [
         ("fd_ext", ca.Function(f"{prefix}_fd_ext", [q, v, u, fext, p], [dense(a_ext)]),
          ["q", "v", "tau", "fext", "p"], ["a"]),
@@ -183,6 +183,8 @@ def build_families(model, prefix: str) -> list:
          ["q", "b", "arm", "Y", "fext", "p"], ["x"]),
         ("body_state", ca.Function(f"{prefix}_body_state", [q, v, p], [dense(flat_states)]),
          ["q", "v", "p"], ["state"]),
+        ("id_ext", ca.Function(f"{prefix}_id_ext", [q, v, u, fext, p], [dense(tau_ext)]),
+         ["q", "v", "a", "fext", "p"], ["tau"]),
         ("joint_wrench", ca.Function(f"{prefix}_joint_wrench", [q, v, u, fext, p],
                                      [dense([x for w in wrenches for x in w])]),
          ["q", "v", "a", "fext", "p"], ["wrench"]),

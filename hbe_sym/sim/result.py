@@ -50,7 +50,10 @@ FORMAT_VERSION = 1
 #: the array fields, in file order
 ARRAY_FIELDS = ("t", "q", "v", "activation", "joint_wrench", "contact_force", "energy", "work",
                 "motor_current")
+#: controller records: saved when non-empty, optional on load (empty (T, 0) when absent)
+OPTIONAL_FIELDS = ("stimulation", "control_torque", "fuzzy_torque")
 NAME_FIELDS = ("coordinate_names", "joint_names", "muscle_names", "point_names")
+OPTIONAL_NAME_FIELDS = ("tracked_names", "fuzzy_names")
 WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 FORCE_AXES = ("x", "y", "z")
 #: quantities of :meth:`Result.to_dataframe`
@@ -117,6 +120,20 @@ class Result:
     muscle_names: tuple = ()
     point_names: tuple = ()
     info: dict = field(default_factory=dict)
+    #: (T, nmuscle) the stimulation the muscles received (command plus spinal reflexes)
+    stimulation: np.ndarray | None = None
+    #: (T, ntrack) the cerebellar tracking controller's generalized forces on its coordinates
+    control_torque: np.ndarray | None = None
+    #: (T, nfuzzy) the cortical fuzzy controller's torques
+    fuzzy_torque: np.ndarray | None = None
+    tracked_names: tuple = ()
+    fuzzy_names: tuple = ()
+
+    def __post_init__(self):
+        T = len(self.t)
+        for k in ("stimulation", "control_torque", "fuzzy_torque"):
+            if getattr(self, k) is None:
+                setattr(self, k, np.zeros((T, 0)))
 
     def __len__(self) -> int:
         return len(self.t)
@@ -130,6 +147,7 @@ class Result:
         T = T[0]
         ndim = {"q": 2, "v": 2, "activation": 2, "joint_wrench": 3, "contact_force": 3, "energy": 1,
                 "work": 1, "motor_current": 2}
+        ndim.update({k: 2 for k in OPTIONAL_FIELDS if np.size(getattr(self, k))})
         for name, nd in ndim.items():
             shp = np.shape(getattr(self, name))
             if len(shp) != nd or shp[0] != T:
@@ -294,9 +312,13 @@ class Result:
         meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION}
         for k in NAME_FIELDS:
             meta[k] = [str(x) for x in getattr(self, k)]
+        for k in OPTIONAL_NAME_FIELDS:
+            if getattr(self, k):
+                meta[k] = [str(x) for x in getattr(self, k)]
         meta["info"] = self.info
         text = json.dumps(meta, default=_json_default)
         arrays = {k: np.asarray(getattr(self, k)) for k in ARRAY_FIELDS}
+        arrays.update({k: np.asarray(getattr(self, k)) for k in OPTIONAL_FIELDS if np.size(getattr(self, k))})
         for k, a in arrays.items():
             if a.dtype == object:
                 raise TypeError(f"Result.{k} has dtype object; only numeric arrays can be saved")
@@ -348,6 +370,7 @@ class Result:
                 raise ResultFormatError(f"{path}: missing array(s) {', '.join(missing)}")
             try:
                 arrays = {k: z[k] for k in ARRAY_FIELDS}
+                arrays.update({k: z[k] for k in OPTIONAL_FIELDS if k in z.files})
             except ValueError as e:  # object arrays need a pickle: refused
                 raise ResultFormatError(f"{path}: unreadable array ({e}); the format holds numeric "
                                         "arrays only") from None
@@ -357,6 +380,9 @@ class Result:
             if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
                 raise ResultFormatError(f"{path}: meta.{k} must be a list of strings")
             names[k] = tuple(v)
+        for k in OPTIONAL_NAME_FIELDS:
+            if k in meta:
+                names[k] = tuple(str(x) for x in meta[k])
         info = meta.get("info", {})
         if not isinstance(info, dict):
             raise ResultFormatError(f"{path}: meta.info must be an object")

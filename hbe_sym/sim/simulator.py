@@ -43,7 +43,8 @@ _STOCHASTIC = ("euler-maruyama", "heun")
 _STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the step size fell below h_min", 3: "max_steps was reached",
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
-       "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit").split()
+       "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit "
+       "ntrack nref_t c0 c1 c2 reflex nhist nfuzzy fuzzy_ngrid").split()
 
 
 class SimulationError(RuntimeError):
@@ -236,7 +237,8 @@ class Simulator:
     # -- the run ----------------------------------------------------------------------------------
     def run(self, duration: float, q0=None, v0=None, activation0=None, stimulation: Any = None,
             tau: Any = None, environment: Environment | None = None, seed: int = 0,
-            record_every: float = 1e-3, motor_voltage: Any = None, motor_current0=None) -> Result:
+            record_every: float = 1e-3, motor_voltage: Any = None, motor_current0=None,
+            tracking=None, reflexes=None, fuzzy=None) -> Result:
         """Integrate for ``duration`` seconds and return the recorded :class:`Result`.
 
         Parameters
@@ -252,6 +254,10 @@ class Simulator:
         seed : seed of the stochastic forces (same seed, same run, bit for bit).
         record_every : s between records (a multiple of ``dt`` for fixed-step integrators).
         motor_voltage : voltages of the DC motors (same forms, nmotor wide).
+        tracking : :class:`hbe_sym.control.Tracking`, the cerebellar Lie-derivative controller.
+        reflexes : :class:`hbe_sym.control.SpinalReflexes` (fixed-step integrators only: the
+            delays read a history sampled every step).
+        fuzzy : :class:`hbe_sym.control.FuzzyController`, the cortical fuzzy controller.
 
         Raises
         ------
@@ -303,16 +309,37 @@ class Simulator:
                    max_steps=float(self.max_steps), noise=float(nnoise_t), nmus=nmus,
                    nrec=nrec, rom_k=self.rom_stiffness, rom_w=self.rom_width, ecc_n=self.eccentric_max,
                    fp_tol=self.fixed_point_tol, fp_maxit=float(self.fixed_point_maxit))
+        # controllers
+        track_idx, ref_tab, nref_t, ntrack = np.zeros(1), np.zeros(1), 0, 0
+        if tracking is not None:
+            track_idx, ref_tab, nref_t = tracking.pack(m, duration, record_every)
+            ntrack = len(track_idx)
+            if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
+                raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
+            cfg.update(c0=float(tracking.c0), c1=float(tracking.c1))
+        rfx, nhist = np.zeros(1), 0
+        if reflexes is not None:
+            if not fixed or self.integrator == "symplectic":
+                raise ValueError("spinal reflexes need a fixed-step integrator other than symplectic "
+                                 "(rk4, implicit, euler, heun, euler-maruyama)")
+            rfx, nhist = reflexes.pack(m, self._mus, q0, self.dt)
+        fz, nfz = np.zeros(1), 0
+        if fuzzy is not None:
+            fz = fuzzy.pack(m)
+            nfz = len(fz)
+            cfg.update(fuzzy_ngrid=float(fuzzy.ngrid))
+        cfg.update(ntrack=ntrack, nref_t=nref_t, reflex=float(reflexes is not None), nhist=nhist, nfuzzy=nfz)
         cfg_arr = np.array([cfg[k] for k in CFG], float)
         y0 = np.concatenate([q0, v0, a0, i0, [0.0]])
         flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
         args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
-                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab]
+                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab, track_idx, ref_tab, rfx, fz]
         args = [flat(a) for a in args]
         nb = m.nbody
         outs = [np.zeros(nrec), np.zeros((nrec, nq)), np.zeros((nrec, nv)), np.zeros((nrec, max(nmus, 1))),
                 np.zeros((nrec, nb, 6)), np.zeros((nrec, max(npt, 1), 3)), np.zeros(nrec), np.zeros(nrec),
-                np.zeros((nrec, max(nmot, 1))), np.zeros(8)]
+                np.zeros((nrec, max(nmot, 1))), np.zeros(8), np.zeros((nrec, max(ntrack, 1))),
+                np.zeros((nrec, max(nfz, 1))), np.zeros((nrec, max(nmus, 1)))]
         sz_w, sz_iw = ctypes.c_longlong(0), ctypes.c_longlong(0)
         if self._work(cfg_arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(sz_w), ctypes.byref(sz_iw)):
             raise RuntimeError("sim_work failed")
@@ -328,6 +355,10 @@ class Simulator:
         res = Result(t=outs[0][:n], q=outs[1][:n], v=outs[2][:n], activation=outs[3][:n, :nmus],
                      joint_wrench=outs[4][:n], contact_force=outs[5][:n, :npt], energy=outs[6][:n],
                      work=outs[7][:n], motor_current=outs[8][:n, :nmot], coordinate_names=m.coordinate_names,
+                     stimulation=outs[12][:n, :nmus], control_torque=outs[10][:n, :ntrack],
+                     fuzzy_torque=outs[11][:n, :nfz],
+                     tracked_names=tuple(m.coordinate_names[int(i)] for i in track_idx[:ntrack]),
+                     fuzzy_names=tuple(fuzzy.coordinates) if fuzzy is not None else (),
                      joint_names=m.joint_names, muscle_names=self.muscle_names, point_names=env["point_names"],
                      info={"integrator": self.integrator, "steps": int(st[3]), "rejected": int(st[4]),
                            "seed": int(seed), "wall_time": wall, "status": int(st[0]), "t_end": float(st[1]),

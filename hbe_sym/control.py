@@ -1,0 +1,272 @@
+"""Neural control levels (Ivancevic, "Human–Robot Biodynamics", secs. 2.6–2.8), set up in Python
+and run inside the compiled simulator.
+
+* :class:`SpinalReflexes` — the autogenetic motor servo (Houk 1979): per muscle a stretch reflex
+  (positive length and velocity feedback above a gamma-set threshold), a Golgi tendon reflex
+  (negative force feedback), each through a neural transmission delay.
+* :class:`Tracking` — the cerebellar Lie-derivative controller of relative degree 2 for
+  coordinate outputs: u = (L_g L_f h)⁻¹ (y_R″ − L_f² h + c₁(y_R′ − L_f h) + c₀(y_R − h)), so the
+  error obeys e″ + c₁ e′ + c₀ e = 0.
+* :class:`FuzzyController` — the cortical fuzzy-topological controller: angle and rate rectified
+  to the unit square, 9 Gaussian membership functions per universe (σ = D/9), a weighted FAM
+  matrix, Mamdani min/max inference and centre-of-gravity defuzzification.
+
+Each ``pack`` method produces the flat tables of ``templates/sim.c.j2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["SpinalReflexes", "Tracking", "Reference", "FuzzyController", "mamdani", "default_fam",
+           "default_weights", "reflex_delays"]
+
+NMF = 9
+#: the linguistic values of the 9 membership functions
+LINGUISTIC = ("NL", "NB", "NM", "NS", "ZE", "PS", "PM", "PB", "PL")
+
+
+# -- reflexes --------------------------------------------------------------------------------------
+def reflex_delays(coordinate_names: Sequence[str]) -> np.ndarray:
+    """Loop delay (s) of the short-latency stretch reflex per coordinate, by the joint's level.
+
+    Short-latency reflex latencies grow with the conduction distance to the spinal segment:
+    about 10 ms for neck muscles, 15 ms for trunk, 20 ms for arm (biceps) and 30 ms for leg
+    (soleus) muscles (order-of-magnitude values after Matthews 1991, "The human stretch reflex
+    and the motor cortex", Trends Neurosci 14:87).
+    """
+    out = []
+    for c in coordinate_names:
+        j = c.rsplit("_", 1)[0]
+        if j[:1] == "C" and j[1:2].isdigit():
+            out.append(0.010)
+        elif j.startswith(("T", "L", "sacro", "pelvis")):
+            out.append(0.015)
+        elif j.startswith(("sterno", "acromio", "gleno", "elbow", "wrist")):
+            out.append(0.020)
+        else:
+            out.append(0.030)
+    return np.array(out)
+
+
+@dataclass
+class SpinalReflexes:
+    """Stretch and Golgi reflexes for every muscle (scalars apply to all muscles).
+
+    Attributes
+    ----------
+    k_length : stimulation per rad of stretch beyond the threshold (the positional stiffness
+        gain G ≈ dF/dx of the paper, in units of stimulation).
+    k_velocity : stimulation per rad/s of lengthening rate.
+    k_golgi : stimulation removed per unit of F/F₀ (negative force feedback).
+    threshold : rad, the stretch above which the spindle fires; a gamma (fusimotor) bias lowers
+        it (negative values make the reflex active at the reference posture).
+    delay : s, per muscle or per coordinate (None: :func:`reflex_delays`).
+    q_ref : the posture the lengths are measured from (None: the run's q0).
+    """
+
+    k_length: Any = 2.0
+    k_velocity: Any = 0.1
+    k_golgi: Any = 0.0
+    threshold: Any = 0.0
+    delay: Any = None
+    q_ref: Any = None
+
+    def pack(self, model, muscle_table: np.ndarray, q0: np.ndarray, dt: float) -> tuple:
+        """(per-muscle table (nmus, 6), history length) for the simulator."""
+        nmus = len(muscle_table)
+        coords = muscle_table[:, 0].astype(int)
+        delays = reflex_delays(model.coordinate_names) if self.delay is None else self.delay
+        delays = np.asarray(delays, float)
+        if delays.ndim == 1 and delays.shape == (model.nv,):
+            delays = delays[coords]
+        delays = np.broadcast_to(delays, (nmus,)).astype(float)
+        if np.any(delays < dt * (1 - 1e-9)):
+            raise ValueError(f"reflex delays must be at least one step (dt = {dt}); got {delays.min()}")
+        q_ref = q0 if self.q_ref is None else np.broadcast_to(np.asarray(self.q_ref, float), (model.nq,))
+        cols = []
+        for name in ("k_length", "k_velocity", "k_golgi"):
+            a = np.broadcast_to(np.asarray(getattr(self, name), float), (nmus,)).astype(float)
+            if np.any(a < 0) or not np.all(np.isfinite(a)):
+                raise ValueError(f"reflex {name} must be non-negative and finite")
+            cols.append(a)
+        thr = np.broadcast_to(np.asarray(self.threshold, float), (nmus,)).astype(float)
+        table = np.column_stack([*cols, thr, delays, q_ref[coords]])
+        nhist = int(np.ceil(delays.max() / dt)) + 3
+        return table, nhist
+
+
+# -- tracking --------------------------------------------------------------------------------------
+@dataclass
+class Reference:
+    """Reference trajectories y_R(t) with derivatives, from samples by cubic splines.
+
+    ``t`` (T,), ``q`` (T, m); :meth:`tables` samples y_R, y_R′, y_R″ on a grid.
+    """
+
+    t: Sequence[float]
+    q: Any
+
+    def __post_init__(self):
+        from scipy.interpolate import CubicSpline
+
+        t = np.asarray(self.t, float)
+        q = np.asarray(self.q, float)
+        if q.ndim == 1:
+            q = q[:, None]
+        if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0) or q.shape[0] != len(t):
+            raise ValueError("Reference needs increasing times t (T,) and samples q (T, m)")
+        if not np.all(np.isfinite(q)):
+            raise ValueError("Reference samples must be finite")
+        self._spline = CubicSpline(t, q, bc_type="clamped")
+        self.m = q.shape[1]
+
+    def __call__(self, t, nu: int = 0):
+        return self._spline(t, nu)
+
+    def tables(self, grid: np.ndarray) -> np.ndarray:
+        """(len(grid), 3 m): y_R, y_R′, y_R″ per row (held beyond the samples' ends)."""
+        t0, t1 = self._spline.x[0], self._spline.x[-1]
+        g = np.clip(grid, t0, t1)
+        out = np.hstack([self._spline(g, 0), self._spline(g, 1), self._spline(g, 2)])
+        out[grid > t1, self.m:] = 0.0
+        out[grid < t0, self.m:] = 0.0
+        return out
+
+
+@dataclass
+class Tracking:
+    """The Lie-derivative tracking controller for chosen coordinates (or ``"all"``).
+
+    ``c0``, ``c1`` are the coefficients of the error dynamics e″ + c₁ e′ + c₀ e = 0 (Hurwitz:
+    both positive). With ``"all"`` coordinates of a floating body, the controller's forces on
+    the root coordinates are the residual actuation (reported in ``Result.control_torque``).
+    """
+
+    coordinates: Any
+    reference: Reference
+    c0: float = 400.0
+    c1: float = 40.0
+    grid_dt: float | None = None
+
+    @classmethod
+    def critically_damped(cls, coordinates, reference, omega: float, **kw) -> "Tracking":
+        """Gains of a critically damped error with natural frequency ``omega`` (rad/s)."""
+        return cls(coordinates, reference, c0=omega**2, c1=2 * omega, **kw)
+
+    def indices(self, model) -> np.ndarray:
+        if isinstance(self.coordinates, str) and self.coordinates == "all":
+            return np.arange(model.nv)
+        names = list(self.coordinates)
+        bad = [n for n in names if n not in model.coordinate_names]
+        if bad:
+            raise ValueError(f"tracking: unknown coordinates {bad[:5]}")
+        return np.array([model.coordinate_id(n) for n in names], int)
+
+    def pack(self, model, duration: float, record_every: float) -> tuple:
+        idx = self.indices(model)
+        if self.reference.m != len(idx):
+            raise ValueError(f"tracking: the reference has {self.reference.m} outputs for {len(idx)} coordinates")
+        if not (self.c0 > 0 and self.c1 > 0):
+            raise ValueError("tracking gains c0, c1 must be positive (a Hurwitz error polynomial)")
+        step = self.grid_dt or min(record_every, 1e-3)
+        grid = np.arange(0.0, duration + step, step)
+        tab = np.concatenate([grid, self.reference.tables(grid).ravel()])
+        return idx.astype(float), tab, len(grid)
+
+
+# -- fuzzy ---------------------------------------------------------------------------------------------
+def default_fam() -> np.ndarray:
+    """The 9×9 FAM of a PD-like stabiliser: output index 8 − clip(k + l − 4, 0, 8).
+
+    Rule (k, l): IF q̂ is L_k AND v̂ is L_l THEN û is L_{o(k,l)}. A large positive angle and rate
+    call for a large negative command (the anti-diagonal "linguistic phase plane", as in Kosko's
+    inverted pendulum).
+    """
+    k, l = np.meshgrid(np.arange(NMF), np.arange(NMF), indexing="ij")
+    return 8 - np.clip(k + l - 4, 0, 8)
+
+
+def default_weights() -> np.ndarray:
+    """Rule weights from the paper's set {0.6, 0.6, 0.7, 0.7, 0.8, 0.8, 0.9, 0.9, 1.0}: rules
+    nearer the centre (ZE, ZE) weigh more (weight by the larger distance from the centre)."""
+    w = np.array([0.6, 0.6, 0.7, 0.7, 0.8, 0.8, 0.9, 0.9, 1.0])
+    k, l = np.meshgrid(np.arange(NMF), np.arange(NMF), indexing="ij")
+    ring = np.maximum(np.abs(k - 4), np.abs(l - 4))  # 0 … 4
+    return w[8 - 2 * ring]
+
+
+def _mf(x, k):
+    return np.exp(-((x - k / 8.0) ** 2) / (2 * (1 / 9.0) ** 2))
+
+
+def mamdani(q, v, q_range, v_range, u_range, fam=None, weights=None, ngrid: int = 101) -> float:
+    """Reference (numpy) Mamdani inference of one joint: the same rule the compiled code runs.
+
+    q, v rectified to [0, 1] by their ranges (clipped); memberships μ_k(x) = exp(−(x − k/8)² /
+    (2 σ²)), σ = 1/9 (the paper's D/9 on the rectified universe); firing w_kl min(μ_k(q̂), μ_l(v̂));
+    each output set clipped at its strongest firing, union by max, centroid on ``ngrid`` points.
+    """
+    fam = default_fam() if fam is None else np.asarray(fam, int)
+    weights = default_weights() if weights is None else np.asarray(weights, float)
+    qh = np.clip((q - q_range[0]) / (q_range[1] - q_range[0]), 0, 1)
+    vh = np.clip((v - v_range[0]) / (v_range[1] - v_range[0]), 0, 1)
+    mq = np.array([_mf(qh, k) for k in range(NMF)])
+    mv = np.array([_mf(vh, k) for k in range(NMF)])
+    fire = np.zeros(NMF)
+    for k in range(NMF):
+        for l in range(NMF):
+            fire[fam[k, l]] = max(fire[fam[k, l]], weights[k, l] * min(mq[k], mv[l]))
+    u = np.linspace(0, 1, ngrid)
+    agg = np.max([np.minimum(_mf(u, k), fire[k]) for k in range(NMF)], axis=0)
+    if agg.sum() <= 0:
+        return 0.5 * (u_range[0] + u_range[1])
+    return u_range[0] + (u_range[1] - u_range[0]) * float((agg * u).sum() / agg.sum())
+
+
+@dataclass
+class FuzzyController:
+    """Cortical fuzzy control of chosen rotational coordinates.
+
+    Attributes
+    ----------
+    coordinates : names.  q_range, v_range, u_range : (lo, hi) universes of angle (rad), rate
+        (rad/s) and command (N m); scalars pairs apply to all, or one pair per coordinate.
+    fam : 9×9 output indices (default :func:`default_fam`).  weights : 9×9 (default
+        :func:`default_weights`).  ngrid : defuzzification grid.
+    """
+
+    coordinates: Sequence[str]
+    q_range: Any = (-0.5, 0.5)
+    v_range: Any = (-2.0, 2.0)
+    u_range: Any = (-50.0, 50.0)
+    fam: Any = field(default_factory=default_fam)
+    weights: Any = field(default_factory=default_weights)
+    ngrid: int = 101
+
+    def pack(self, model) -> np.ndarray:
+        n = len(self.coordinates)
+        fam = np.asarray(self.fam, int)
+        wts = np.asarray(self.weights, float)
+        if fam.shape != (NMF, NMF) or fam.min() < 0 or fam.max() > NMF - 1:
+            raise ValueError("fam must be 9×9 with entries 0 … 8")
+        if wts.shape != (NMF, NMF) or np.any(wts < 0) or np.any(wts > 1):
+            raise ValueError("weights must be 9×9 in [0, 1]")
+        if self.ngrid < 3:
+            raise ValueError("ngrid must be at least 3")
+        rows = []
+        for j, name in enumerate(self.coordinates):
+            if name not in model.coordinate_names:
+                raise ValueError(f"fuzzy: unknown coordinate {name!r}")
+            rng = []
+            for nm in ("q_range", "v_range", "u_range"):
+                r = np.asarray(getattr(self, nm), float)
+                r = r[j] if r.ndim == 2 else r
+                if r.shape != (2,) or not r[1] > r[0]:
+                    raise ValueError(f"fuzzy {nm} must be (lo, hi) with hi > lo")
+                rng += list(r)
+            rows.append([model.coordinate_id(name), *rng, 0.0, *fam.ravel(), *wts.ravel()])
+        return np.array(rows, float).reshape(n, 170)

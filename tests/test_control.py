@@ -1,0 +1,138 @@
+"""Neural control in the compiled simulator: tracking, spinal reflexes, fuzzy cortex."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hbe_sym
+from hbe_sym.control import FuzzyController, Reference, SpinalReflexes, Tracking, default_fam, mamdani
+from hbe_sym.sim import Environment, Simulator
+
+NONE = Environment.none()
+
+
+def test_tracking_error_follows_the_prescribed_dynamics(compiled_small):
+    """e'' + 20 e' + 100 e = 0 (critically damped): e = (e0 + (e0' + 10 e0) t) e^{-10 t}."""
+    cm = compiled_small["double_pendulum"]
+    t = np.linspace(0, 2, 201)
+    both = Reference(t, np.column_stack([0.3 * np.sin(2 * t), 0.2 * np.cos(3 * t)]))
+    first = Reference(t, 0.3 * np.sin(2 * t))
+    for coords, ref in (("all", both), (["j1_rx", "j2_rx"], both), (["j1_rx"], first), (["j2_rx"], Reference(t, 0.2 * np.cos(3 * t)))):
+        tr = Tracking.critically_damped(coords, ref, omega=10.0)
+        r = Simulator(cm, integrator="rk4", dt=1e-3).run(2.0, q0=np.array([0.5, -0.3]), environment=NONE,
+                                                           record_every=0.01, tracking=tr)
+        j = 0 if coords != ["j2_rx"] else 1
+        e = r.q[:, j] - ref(r.t)[:, 0 if coords == ["j2_rx"] else j]
+        e0 = r.q[0, j] - ref(0.0)[0 if coords == ["j2_rx"] else j]
+        de0 = -ref(0.0, 1)[0 if coords == ["j2_rx"] else j]
+        closed = (e0 + (de0 + 10 * e0) * r.t) * np.exp(-10 * r.t)
+        assert np.abs(e).max() > 0.1  # the start is off the reference
+        np.testing.assert_allclose(e, closed, atol=5e-5)
+        assert r.control_torque.shape == (len(r.t), 2 if coords in ("all", ["j1_rx", "j2_rx"]) else 1)
+        # the energy balance still closes with the controller's work
+        np.testing.assert_allclose(r.energy - r.energy[0], r.work, atol=5e-5)
+
+
+def test_full_body_tracking_with_residual_root_effort(full_body):
+    """All 270 coordinates track a small squat-like motion; the root's forces are the residual."""
+    m = full_body.model
+    t = np.linspace(0, 1, 101)
+    q_ref = np.zeros((len(t), m.nq))
+    for side in ("l", "r"):
+        q_ref[:, m.coordinate_id(f"hip_{side}_ry")] = -0.3 * np.sin(np.pi * t) ** 2
+        q_ref[:, m.coordinate_id(f"knee_{side}_ry")] = 0.6 * np.sin(np.pi * t) ** 2
+        q_ref[:, m.coordinate_id(f"ankle_{side}_ry")] = -0.3 * np.sin(np.pi * t) ** 2
+    tr = Tracking.critically_damped("all", Reference(t, q_ref), omega=20.0)
+    r = Simulator(full_body, integrator="rk4", dt=1e-3).run(1.0, environment=NONE, record_every=0.01, tracking=tr,
+                                                              stimulation=0.05)
+    err = np.abs(r.q - Reference(t, q_ref)(r.t)).max()
+    assert err < 1e-4
+    assert np.abs(r.q[:, m.coordinate_id("knee_l_ry")]).max() > 0.55
+    # holding the body in the air takes the weight at the root (pelvis_tz), as residual actuation
+    np.testing.assert_allclose(r.control_torque[0, m.coordinate_id("pelvis_tz")], 77.7 * 9.81, rtol=0.05)
+
+
+@pytest.fixture(scope="module")
+def muscled(compiled_small):
+    """The pendulum with two 20 N m muscles on its pivot."""
+    return compiled_small["pendulum"], {"F0_pos": 20.0, "F0_neg": 20.0}
+
+
+def test_stretch_reflex_acts_after_its_delay(muscled):
+    cm, passive = muscled
+    delay = 0.02
+    rfx = SpinalReflexes(k_length=5.0, k_velocity=0.5, k_golgi=0.0, threshold=0.0, delay=delay)
+    # a torque step drives the pivot positive: that stretches the negative muscle
+    tau = (np.array([0.0, 0.05, 0.05 + 1e-9, 1.0]), np.array([[0.0], [0.0], [5.0], [5.0]]))
+    sim = Simulator(cm, integrator="rk4", dt=1e-4, passive=passive)
+    r = sim.run(0.2, environment=Environment.none(), record_every=1e-3, reflexes=rfx, tau=tau)
+    neg = list(r.muscle_names).index("pivot_rx.neg")
+    pos = list(r.muscle_names).index("pivot_rx.pos")
+    before = r.t < 0.05 + delay - 1e-3
+    assert np.all(r.stimulation[before, neg] == 0.0)
+    assert r.stimulation[r.t > 0.05 + delay + 2e-3, neg].max() > 0.05
+    assert np.all(r.stimulation[:, pos] == 0.0)  # the shortened muscle is not excited
+    # the opposing (negative) muscle torque builds up only after the delay
+    assert np.all(r.activation[before, neg] == 0.0)
+    assert r.activation[-1, neg] > 0.05
+    # and the reflex resists the push: less excursion than without it
+    free = sim.run(0.2, environment=Environment.none(), record_every=1e-3, tau=tau)
+    assert r.q[-1, 0] < free.q[-1, 0] - 0.01
+
+
+def test_golgi_reflex_lowers_a_high_force(muscled):
+    cm, passive = muscled
+    heavy = cm.with_subject(cm.model.replace(body_inertia=cm.model.body_inertia * 1e6, body_mass=cm.model.body_mass * 1e6))
+    stim = {"pivot_rx.pos": 1.0}
+    sim = Simulator(heavy, integrator="rk4", dt=1e-4, passive=passive)
+    plain = sim.run(0.3, environment=Environment.none(), record_every=1e-3, stimulation=stim)
+    golgi = sim.run(0.3, environment=Environment.none(), record_every=1e-3, stimulation=stim,
+                    reflexes=SpinalReflexes(k_length=0.0, k_velocity=0.0, k_golgi=0.5, delay=0.01))
+    pos = list(plain.muscle_names).index("pivot_rx.pos")
+    assert plain.activation[-1, pos] > 0.99
+    # with Golgi feedback S = 1 - 0.5 F/F0 settles where mu = S: mu = 1 / 1.5
+    assert golgi.activation[-1, pos] == pytest.approx(1 / 1.5, abs=0.01)
+    assert golgi.stimulation[5, pos] == 1.0  # before the delay, the command alone
+
+
+def test_fuzzy_controller_matches_the_hand_inference(compiled_small):
+    cm = compiled_small["pendulum"]
+    fz = FuzzyController(["pivot_rx"], q_range=(-0.5, 0.5), v_range=(-2, 2), u_range=(-30, 30))
+    for q0, v0 in ((0.1, 0.3), (-0.3, 1.5), (0.45, -1.9), (0.7, 3.0)):
+        r = Simulator(cm, integrator="rk4", dt=1e-3).run(1e-3, q0=[q0], v0=[v0], environment=NONE,
+                                                          record_every=1e-3, fuzzy=fz)
+        assert r.fuzzy_torque[0, 0] == pytest.approx(mamdani(q0, v0, (-0.5, 0.5), (-2, 2), (-30, 30)), abs=1e-10)
+    # the reference inference itself, checked by hand at the centre: all rule sets symmetric -> 0
+    assert mamdani(0.0, 0.0, (-1, 1), (-1, 1), (-10, 10)) == pytest.approx(0.0, abs=1e-12)
+    # a positive angle and rate call for a negative command
+    assert mamdani(0.3, 0.5, (-1, 1), (-1, 1), (-10, 10)) < -1.0
+    assert default_fam()[8, 8] == 0 and default_fam()[0, 0] == 8 and default_fam()[4, 4] == 4
+
+
+def test_fuzzy_controller_stabilises_an_inverted_pendulum(compiled_small):
+    cm = compiled_small["pendulum"]
+    fz = FuzzyController(["pivot_rx"], q_range=(np.pi - 0.6, np.pi + 0.6), v_range=(-3, 3), u_range=(-40, 40))
+    ctrl = Simulator(cm, integrator="rk4", dt=1e-3).run(3.0, q0=[np.pi + 0.2], environment=NONE,
+                                                        record_every=1e-2, fuzzy=fz)
+    free = Simulator(cm, integrator="rk4", dt=1e-3).run(3.0, q0=[np.pi + 0.2], environment=NONE, record_every=1e-2)
+    assert abs(ctrl.q[-1, 0] - np.pi) < 1e-3
+    assert np.abs(free.q[:, 0] - np.pi).max() > 2.0
+
+
+def test_controller_errors(compiled_small):
+    cm = compiled_small["pendulum"]
+    t = np.linspace(0, 1, 11)
+    with pytest.raises(ValueError, match="fixed-step"):
+        Simulator(cm, integrator="dopri5").run(0.1, environment=NONE, reflexes=SpinalReflexes())
+    with pytest.raises(ValueError, match="at least one step"):
+        Simulator(cm, integrator="rk4", dt=1e-3).run(0.1, environment=NONE, reflexes=SpinalReflexes(delay=1e-4))
+    with pytest.raises(ValueError, match="Hurwitz"):
+        Simulator(cm, integrator="rk4", dt=1e-3).run(0.1, environment=NONE,
+                                                     tracking=Tracking("all", Reference(t, 0 * t), c0=-1.0))
+    with pytest.raises(ValueError, match="unknown coordinates"):
+        Simulator(cm, integrator="rk4", dt=1e-3).run(0.1, environment=NONE,
+                                                     tracking=Tracking(["nope"], Reference(t, 0 * t)))
+    with pytest.raises(ValueError, match="fam"):
+        Simulator(cm, integrator="rk4", dt=1e-3).run(0.1, environment=NONE,
+                                                     fuzzy=FuzzyController(["pivot_rx"], fam=np.zeros((3, 3))))
