@@ -139,11 +139,14 @@ class Reference:
 
 @dataclass
 class Tracking:
-    """The Lie-derivative tracking controller for chosen coordinates (or ``"all"``).
+    """The Lie-derivative tracking controller for chosen coordinates.
 
-    ``c0``, ``c1`` are the coefficients of the error dynamics e″ + c₁ e′ + c₀ e = 0 (Hurwitz:
-    both positive). With ``"all"`` coordinates of a floating body, the controller's forces on
-    the root coordinates are the residual actuation (reported in ``Result.control_torque``).
+    ``coordinates``: a list of names, ``"all"``, or ``"joints"`` — every coordinate but the
+    floating root's six, which stay unactuated (contact-consistent control: the body moves its
+    root only through its contacts and momentum; no residual forces). With ``"all"`` on a
+    floating body, the controller's forces on the root are the residual actuation (reported in
+    ``Result.control_torque``). ``c0``, ``c1`` are the coefficients of the error dynamics
+    e″ + c₁ e′ + c₀ e = 0 (Hurwitz: both positive).
     """
 
     coordinates: Any
@@ -157,9 +160,17 @@ class Tracking:
         """Gains of a critically damped error with natural frequency ``omega`` (rad/s)."""
         return cls(coordinates, reference, c0=omega**2, c1=2 * omega, **kw)
 
+    @property
+    def underactuated_root(self) -> bool:
+        return isinstance(self.coordinates, str) and self.coordinates == "joints"
+
     def indices(self, model) -> np.ndarray:
         if isinstance(self.coordinates, str) and self.coordinates == "all":
             return np.arange(model.nv)
+        if self.underactuated_root:
+            if model.body_parent[0] != -1 or not np.all(model.joint_dofmask[0]):
+                raise ValueError('tracking "joints" needs a floating root with all six coordinates free')
+            return np.arange(6, model.nv)
         names = list(self.coordinates)
         bad = [n for n in names if n not in model.coordinate_names]
         if bad:

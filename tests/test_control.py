@@ -136,3 +136,36 @@ def test_controller_errors(compiled_small):
     with pytest.raises(ValueError, match="fam"):
         Simulator(cm, integrator="rk4", dt=1e-3).run(0.1, environment=NONE,
                                                      fuzzy=FuzzyController(["pivot_rx"], fam=np.zeros((3, 3))))
+
+
+def test_quiet_standing_ten_seconds(full_body):
+    """The full body on the ground for 10 s: gravity, stochastic forces on every coordinate,
+    spinal reflexes on, every joint tracked to the resting posture and the floating root left
+    unactuated (no residual forces); the centre of mass stays above the support polygon."""
+    from scipy.spatial import Delaunay
+
+    from hbe_sym.sim import settled_on_ground
+
+    cm, m = full_body, full_body.model
+    q0 = settled_on_ground(cm)
+    t = np.linspace(0, 10, 11)
+    tr = Tracking.critically_damped("joints", Reference(t, np.tile(q0[6:], (len(t), 1))), omega=30.0)
+    # sway forces on the root: 0.2 N s^1/2 along each axis, 0.05 N m s^1/2 about each (the
+    # tracked joints hold the body together only as stiffly as the error dynamics, ω = 30 rad/s)
+    noise = {f"pelvis_{s}": (0.2 if s[0] == "t" else 0.05) for s in ("tx", "ty", "tz", "rx", "ry", "rz")}
+    r = Simulator(cm, integrator="heun", dt=5e-4, noise=noise).run(
+        10.0, q0=q0, record_every=0.05, tracking=tr, reflexes=SpinalReflexes(), stimulation=0.02, seed=11)
+    assert r.t[-1] == pytest.approx(10.0)
+    # the perturbation acted, and the root was never actuated
+    assert np.abs(r.v[:, :6]).max() > 1e-4
+    assert r.control_torque.shape[1] == m.nv - 6 and r.tracked_names[0] == m.coordinate_names[6]
+    # centre of mass over the convex hull of the foot points, all the time
+    points = [(m.body_id(b), np.asarray(p)) for b, p in m.subject.contact_points().values()]
+    oMi = cm.forward_kinematics(r.q)
+    com = cm.com(r.q)
+    for k in range(len(r.t)):
+        feet = np.array([oMi[k, b, :3, :3] @ p + oMi[k, b, :3, 3] for b, p in points])[:, :2]
+        assert Delaunay(feet).find_simplex(com[k, :2]) >= 0, f"centre of mass left the support at t = {r.t[k]}"
+    # the ground carries the weight on average
+    assert r.contact_force[:, :, 2].sum(axis=1).mean() == pytest.approx(77.7 * 9.81, rel=0.02)
+    assert np.abs(r.q[:, 6:] - q0[6:]).max() < 0.05

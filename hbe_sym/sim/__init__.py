@@ -1,8 +1,8 @@
 """The compiled simulator: forces, muscles, contacts and integrators running in C."""
 
-from .environment import Belt, ContactPlane, Environment, EnvironmentError, Ground, MovingFrame
+from .environment import Belt, ContactPlane, Environment, EnvironmentError, Ground, MovingFrame, settled_on_ground
 from .result import Result
 from .simulator import INTEGRATORS, DCMotor, SimulationError, Simulator
 
 __all__ = ["Simulator", "SimulationError", "DCMotor", "INTEGRATORS", "Result", "Environment", "Ground",
-           "ContactPlane", "MovingFrame", "Belt", "EnvironmentError"]
+           "ContactPlane", "MovingFrame", "Belt", "EnvironmentError", "settled_on_ground"]

@@ -17,7 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["Ground", "MovingFrame", "ContactPlane", "Belt", "Environment", "EnvironmentError"]
+__all__ = ["Ground", "MovingFrame", "ContactPlane", "Belt", "Environment", "EnvironmentError",
+           "settled_on_ground"]
 
 
 class EnvironmentError(ValueError):
@@ -252,3 +253,42 @@ class Environment:
             "pairs": np.array(pairs, float).reshape(-1, 3), "belts": np.array(belts, float).reshape(-1, 9),
             "frames": frame_tab, "nframe": len(self.frames), "nframe_t": len(grid),
         }
+
+
+def settled_on_ground(cm, ground: ContactPlane | None = None, q=None) -> np.ndarray:
+    """A pose resting on the ground: ``q`` (default the standing pose) with the root's height and
+    pitch (``<root>_tz``, ``<root>_ry``) solved so that the Hunt-Crossley contacts of the
+    subject's points carry the weight with the centre of pressure under the centre of mass.
+
+    Started from it, a body neither drops onto the ground nor rocks on first contact (from
+    q = 0, where the soles just touch, the impact loads all points alike and the centre of
+    pressure lies ahead of the centre of mass).
+    """
+    from scipy.optimize import fsolve
+
+    ground = ground or Ground()
+    m = cm.model
+    pts = Environment(planes=[ground]).resolve_points(m)
+    if not pts:
+        raise EnvironmentError("settled_on_ground needs contact points (a model with a subject)")
+    root = m.joint_names[0]
+    iz, iry = m.coordinate_id(f"{root}_tz"), m.coordinate_id(f"{root}_ry")
+    q0 = cm.standing_pose() if q is None else np.asarray(q, float).copy()
+    W = m.total_mass * abs(m.gravity[2])
+    k, e, h = ground.stiffness, ground.exponent, ground.origin[2]
+
+    def resid(u):
+        qq = q0.copy()
+        qq[iz] += u[0]
+        qq[iry] += u[1]
+        oMi = cm.forward_kinematics(qq)
+        P = np.array([oMi[b][:3, :3] @ r + oMi[b][:3, 3] for b, r in pts.values()])
+        F = k * np.clip(h - P[:, 2], 0.0, None) ** e
+        return [F.sum() / W - 1.0, (F * (P[:, 0] - cm.com(qq)[0])).sum() / W]
+
+    u, _, ok, msg = fsolve(resid, [-(W / (len(pts) * k)) ** (1 / e), 0.0], full_output=True)
+    if ok != 1:
+        raise EnvironmentError(f"no resting pose found: {msg}")
+    q0[iz] += u[0]
+    q0[iry] += u[1]
+    return q0

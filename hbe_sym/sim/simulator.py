@@ -316,7 +316,7 @@ class Simulator:
             ntrack = len(track_idx)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
-            cfg.update(c0=float(tracking.c0), c1=float(tracking.c1))
+            cfg.update(c0=float(tracking.c0), c1=float(tracking.c1), c2=float(tracking.underactuated_root))
         rfx, nhist = np.zeros(1), 0
         if reflexes is not None:
             if not fixed or self.integrator == "symplectic":
