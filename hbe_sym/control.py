@@ -281,3 +281,79 @@ class FuzzyController:
                 rng += list(r)
             rows.append([model.coordinate_id(name), *rng, 0.0, *fam.ravel(), *wts.ravel()])
         return np.array(rows, float).reshape(n, 170)
+
+
+# -- target movements -------------------------------------------------------------------------------
+MOTIONS_DIR = __import__("pathlib").Path(__file__).resolve().parent / "data" / "motions"
+
+
+def motion_names() -> list:
+    """Names of the target movements shipped in ``hbe_sym/data/motions``."""
+    return sorted(p.stem for p in MOTIONS_DIR.glob("*.toml"))
+
+
+def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int = 200) -> tuple:
+    """A target movement as ``(Reference, coordinate selection)`` for :class:`Tracking`.
+
+    ``name`` is a shipped movement (:func:`motion_names`) or a path to a keyframe TOML file
+    (``[[key]]`` tables with ``t`` and a ``[key.q]`` table of coordinate values; unnamed
+    coordinates keep their value in ``q0``). The keyframes are joined by clamped cubic splines
+    (zero rate at every key is not imposed: only at the ends), so the reference has continuous
+    velocity and acceleration.
+
+    ``coordinates``: ``"joints"`` (all but the floating root's six) or ``"all"``.
+    """
+    import sys
+    from pathlib import Path
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    from scipy.interpolate import CubicSpline
+
+    path = Path(name) if str(name).endswith(".toml") else MOTIONS_DIR / f"{name}.toml"
+    if not path.is_file():
+        raise ValueError(f"no movement {name!r}; shipped: {motion_names()}")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    keys = doc.get("key")
+    if not isinstance(keys, list) or len(keys) < 2:
+        raise ValueError(f"{path}: needs at least two [[key]] frames")
+    q0 = np.zeros(model.nq) if q0 is None else np.asarray(q0, float)
+    times, frames = [], []
+    for k, key in enumerate(keys):
+        if "t" not in key:
+            raise ValueError(f"{path}: key #{k + 1} has no t")
+        q = q0.copy()
+        for cname, val in key.get("q", {}).items():
+            if cname not in model.coordinate_names:
+                raise ValueError(f"{path}: key #{k + 1}: unknown coordinate {cname!r}")
+            q[model.coordinate_id(cname)] = float(val)
+        times.append(float(key["t"]))
+        frames.append(q)
+    times = np.array(times)
+    if np.any(np.diff(times) <= 0):
+        raise ValueError(f"{path}: key times must increase")
+    spline = CubicSpline(times, np.array(frames), bc_type="clamped")
+    grid = np.linspace(times[0], times[-1], max(2, int((times[-1] - times[0]) * samples_per_s) + 1))
+    sel = slice(6, None) if coordinates == "joints" else slice(None)
+    return Reference(grid, spline(grid)[:, sel]), coordinates
+
+
+def tracking_efficiency(result, reference: Reference, coordinates=None) -> float:
+    """Tracking efficiency in per cent: 100 (1 − ‖q − q_R‖ / ‖q_R − q_R(0)‖), norms over all
+    records and tracked coordinates (the share of the commanded motion that was realised).
+
+    ``coordinates``: column indices into ``result.q`` (default: ``result.tracked_names``).
+    """
+    names = list(result.coordinate_names)
+    idx = [names.index(n) for n in result.tracked_names] if coordinates is None else list(coordinates)
+    qr = reference(result.t)
+    err = np.linalg.norm(result.q[:, idx] - qr)
+    span = np.linalg.norm(qr - qr[0])
+    if span == 0:
+        raise ValueError("the reference does not move")
+    return 100.0 * (1.0 - err / span)

@@ -169,3 +169,40 @@ def test_quiet_standing_ten_seconds(full_body):
     # the ground carries the weight on average
     assert r.contact_force[:, :, 2].sum(axis=1).mean() == pytest.approx(77.7 * 9.81, rel=0.02)
     assert np.abs(r.q[:, 6:] - q0[6:]).max() < 0.05
+
+
+def test_target_movements_and_the_jump_kick(full_body):
+    """The shipped movements load; the jump-kick is tracked (efficiency ≥ 90 %) contact-
+    consistently (no residual root forces) and leaves the ground; with the root tracked too,
+    the residual root effort is reported."""
+    from hbe_sym.control import load_motion, motion_names, tracking_efficiency
+    from hbe_sym.sim import settled_on_ground
+
+    assert {"step", "squat", "jump_kick"} <= set(motion_names())
+    cm, m = full_body, full_body.model
+    q0 = settled_on_ground(cm)
+    ref, sel = load_motion("jump_kick", m, q0=q0)
+    assert ref.m == m.nq - 6
+    r = Simulator(cm, integrator="rk4", dt=2.5e-4).run(1.0, q0=q0, record_every=1e-3,
+                                                       tracking=Tracking.critically_damped(sel, ref, omega=30.0))
+    eff = tracking_efficiency(r, ref)
+    print(f"jump-kick tracking efficiency {eff:.2f} %")
+    assert eff >= 90.0
+    flight = r.contact_force[:, :, 2].sum(axis=1) == 0.0
+    assert flight.any() and r.q[:, m.coordinate_id("pelvis_tz")].max() > q0[2] + 0.05
+    # the right hip reached the kick
+    assert r.q[:, m.coordinate_id("hip_r_ry")].min() < -1.3
+    # tracking every coordinate without a ground, the root held still: the residual root force
+    # holds the body up; over the whole movement (which ends at rest where it began) its mean is
+    # the weight (impulse = change of momentum = 0)
+    ref_all, _ = load_motion("jump_kick", m, q0=q0, coordinates="all")
+    ra = Simulator(cm, integrator="rk4", dt=2.5e-4).run(2.0, q0=q0, record_every=1e-3, environment=NONE,
+                                                        tracking=Tracking.critically_damped("all", ref_all, omega=30.0))
+    assert tracking_efficiency(ra, ref_all) >= 90.0
+    fz = ra.control_torque[:, m.coordinate_id("pelvis_tz")]
+    mean_fz = np.trapezoid(fz, ra.t) / ra.t[-1] if hasattr(np, "trapezoid") else np.trapz(fz, ra.t) / ra.t[-1]
+    print(f"residual root effort: vertical force rms {np.sqrt((fz ** 2).mean()):.0f} N, peak {np.abs(fz).max():.0f} N, "
+          f"mean {mean_fz:.1f} N (weight {77.7 * 9.81:.1f} N)")
+    assert mean_fz == pytest.approx(77.7 * 9.81, rel=0.01)
+    with pytest.raises(ValueError, match="no movement"):
+        load_motion("moonwalk", m)

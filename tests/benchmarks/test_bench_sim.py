@@ -66,3 +66,32 @@ def test_real_time_factor(benchmark, full_body):
     assert res.t[-1] == pytest.approx(1.0)
     benchmark.extra_info.update(wall_s_per_simulated_s=round(res.info["wall_time"], 4), steps=res.info["steps"])
     print("\n", benchmark.extra_info)
+
+
+@pytest.mark.benchmark(group="control_stack")
+def test_control_stack_cost(benchmark, full_body):
+    """Per simulation step: the full control stack (contact-consistent tracking of every joint,
+    spinal reflexes on all 270 muscles, fuzzy control of both knees) beside one forward-dynamics
+    evaluation and the uncontrolled step."""
+    from hbe_sym.control import FuzzyController, Reference, SpinalReflexes, Tracking
+
+    from .conftest import best_time
+
+    cm, m = full_body, full_body.model
+    t = np.linspace(0, 1, 11)
+    tr = Tracking.critically_damped("joints", Reference(t, np.zeros((len(t), m.nq - 6))), omega=30.0)
+    fz = FuzzyController(["knee_l_ry", "knee_r_ry"], q_range=(-0.5, 1.5), v_range=(-5, 5), u_range=(-20, 20))
+    dt = 2e-5  # small enough for the uncontrolled body's stiff joints with rk4
+    sim = Simulator(cm, integrator="rk4", dt=dt)
+    steps = 100
+    run = lambda **kw: sim.run(steps * dt, record_every=steps * dt, stimulation=0.05, **kw)  # noqa: E731
+    benchmark.pedantic(lambda: run(tracking=tr, reflexes=SpinalReflexes(), fuzzy=fz), rounds=3, iterations=1)
+    if benchmark.disabled:
+        return
+    ctrl = min(run(tracking=tr, reflexes=SpinalReflexes(), fuzzy=fz).info["wall_time"] for _ in range(3)) / steps
+    plain = min(run().info["wall_time"] for _ in range(3)) / steps
+    q = np.zeros(m.nq)
+    fd = best_time(lambda: cm.forward_dynamics(q, q, q))
+    benchmark.extra_info.update(step_with_control_us=round(ctrl * 1e6, 1), step_plain_us=round(plain * 1e6, 1),
+                                control_per_step_us=round((ctrl - plain) * 1e6, 1), forward_dynamics_us=round(fd * 1e6, 2))
+    print("\n", benchmark.extra_info)
