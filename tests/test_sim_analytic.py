@@ -355,30 +355,6 @@ def test_block_resting_on_four_corners(models):
     assert r.q[-1, 2] == pytest.approx(-d, rel=0.02)
 
 
-def _hertz_equilibrium(cm, points, k=5.8e5):
-    """(pelvis_tz, pelvis_ry) at which the 8 Hertz contacts k d^1.5 carry the weight with the
-    centre of pressure under the centre of mass (sagittal symmetry: the rest stay zero)."""
-    from scipy.optimize import fsolve
-
-    m = cm.model
-    W = m.total_mass * G
-    iz, iry = m.coordinate_id("pelvis_tz"), m.coordinate_id("pelvis_ry")
-
-    def resid(u):
-        q = np.zeros(m.nq)
-        q[iz], q[iry] = u
-        oMi = cm.forward_kinematics(q)
-        P = np.array([oMi[i][:3, :3] @ p + oMi[i][:3, 3] for i, p in points])
-        F = k * np.clip(-P[:, 2], 0.0, None) ** 1.5
-        return [F.sum() / W - 1.0, (F * (P[:, 0] - cm.com(q)[0])).sum() / W]
-
-    u, info, ok, msg = fsolve(resid, [-0.003, 0.0], full_output=True)
-    assert ok == 1, msg
-    q = np.zeros(m.nq)
-    q[iz], q[iry] = u
-    return q
-
-
 def test_default_body_rigid_on_its_feet():
     """The default body with every joint locked but the root, on its 8 foot points.
 
@@ -397,7 +373,7 @@ def test_default_body_rigid_on_its_feet():
     assert m.total_mass == pytest.approx(77.7, rel=1e-9)
     points = [(m.body_id(b), np.asarray(p, float)) for b, p in subject.contact_points().values()]
     assert len(points) == 8
-    q0 = _hertz_equilibrium(cm, points)
+    q0 = settled_on_ground(cm)   # Hertz contacts carry the weight, pressure centre under the COM
     q0[m.coordinate_id("pelvis_tz")] += 0.002
     q0[m.coordinate_id("pelvis_ry")] += 0.005
     r = Simulator(cm, integrator="dopri5", rtol=1e-6, atol=1e-8).run(
