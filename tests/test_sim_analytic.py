@@ -18,7 +18,7 @@ import pytest
 import hbe_sym
 from hbe_sym.body import examples
 from hbe_sym.body.model import BodySpec, Model
-from hbe_sym.sim.environment import Belt, ContactPlane, Environment, Ground, MovingFrame
+from hbe_sym.sim.environment import Belt, ContactPlane, Environment, Ground, MovingFrame, settled_on_ground
 from hbe_sym.sim.simulator import DCMotor, SimulationError, Simulator
 
 G = 9.81
