@@ -154,6 +154,13 @@ class Tracking:
     c0: float = 400.0
     c1: float = 40.0
     grid_dt: float | None = None
+    #: adaptation gain Γ > 0 of the adaptive form (None: the rigid law). It estimates a constant
+    #: generalized disturbance θ on the outputs (an unmodelled load or push: the prescribed
+    #: ``tau`` of a run is such a disturbance) with θ̂′ = Γ [M⁻¹ (p₁₂ e + p₂₂ e′)]_T, where P
+    #: solves Aᵀ P + P A = −I for the error dynamics A = [[0, 1], [−c₀, −c₁]]; then
+    #: V = xᵀ P x + θ̃ᵀ θ̃ / Γ is non-increasing and e → 0 (Craig, Hsu & Sastry 1987; the
+    #: adaptive Lie-derivative controller of Sastry & Isidori 1989).
+    adaptation: float | None = None
 
     @classmethod
     def critically_damped(cls, coordinates, reference, omega: float, **kw) -> "Tracking":
@@ -183,6 +190,8 @@ class Tracking:
             raise ValueError(f"tracking: the reference has {self.reference.m} outputs for {len(idx)} coordinates")
         if not (self.c0 > 0 and self.c1 > 0):
             raise ValueError("tracking gains c0, c1 must be positive (a Hurwitz error polynomial)")
+        if self.adaptation is not None and not self.adaptation > 0:
+            raise ValueError("the adaptation gain must be positive")
         step = self.grid_dt or min(record_every, 1e-3)
         grid = np.arange(0.0, duration + step, step)
         tab = np.concatenate([grid, self.reference.tables(grid).ravel()])

@@ -206,3 +206,36 @@ def test_target_movements_and_the_jump_kick(full_body):
     assert mean_fz == pytest.approx(77.7 * 9.81, rel=0.01)
     with pytest.raises(ValueError, match="no movement"):
         load_motion("moonwalk", m)
+
+
+def test_adaptive_tracking_rejects_an_unmodelled_load(compiled_small):
+    """A constant push d (the run's prescribed tau, unknown to the controller): the rigid law
+    keeps a steady error, the adaptive form estimates d and the error vanishes; its Lyapunov
+    function V = xᵀ P x + |θ̃|² / Γ never increases."""
+    cm = compiled_small["double_pendulum"]
+    t = np.linspace(0, 20, 401)
+    ref = Reference(t, np.column_stack([0.3 * np.sin(t), 0.2 * np.cos(0.7 * t)]))
+    d = np.array([2.0, -1.0])
+    sim = Simulator(cm, integrator="rk4", dt=1e-3)
+    run = lambda tr: sim.run(20.0, q0=np.array([0.0, 0.2]), environment=NONE, record_every=0.05, tracking=tr, tau=d)  # noqa: E731
+    rigid = run(Tracking.critically_damped("all", ref, omega=5.0))
+    gamma = 5000.0
+    tr = Tracking.critically_damped("all", ref, omega=5.0, adaptation=gamma)
+    adapt = run(tr)
+    late = rigid.t > 18.0
+    assert np.abs(rigid.q[late] - ref(rigid.t[late])).max() > 0.1
+    assert np.abs(adapt.q[late] - ref(adapt.t[late])).max() < 1e-3
+    np.testing.assert_allclose(adapt.adaptive_estimate[-1], d, rtol=0.02)
+    # V along the run
+    c0, c1 = tr.c0, tr.c1
+    p12 = 1 / (2 * c0)
+    p22 = (p12 + 0.5) / c1
+    p11 = c0 * p22 + c1 * p12
+    e = adapt.q - ref(adapt.t)
+    de = adapt.v - ref(adapt.t, 1)
+    th = d - adapt.adaptive_estimate
+    V = (p11 * e**2 + 2 * p12 * e * de + p22 * de**2).sum(axis=1) + (th**2).sum(axis=1) / gamma
+    assert np.all(np.diff(V) <= 1e-9 * V[0])
+    assert V[-1] < 0.5 * V[0]
+    with pytest.raises(ValueError, match="adaptation gain"):
+        run(Tracking("all", ref, adaptation=-1.0))

@@ -51,7 +51,7 @@ FORMAT_VERSION = 1
 ARRAY_FIELDS = ("t", "q", "v", "activation", "joint_wrench", "contact_force", "energy", "work",
                 "motor_current")
 #: controller records: saved when non-empty, optional on load (empty (T, 0) when absent)
-OPTIONAL_FIELDS = ("stimulation", "control_torque", "fuzzy_torque")
+OPTIONAL_FIELDS = ("stimulation", "control_torque", "fuzzy_torque", "adaptive_estimate")
 NAME_FIELDS = ("coordinate_names", "joint_names", "muscle_names", "point_names")
 OPTIONAL_NAME_FIELDS = ("tracked_names", "fuzzy_names")
 WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
@@ -126,12 +126,14 @@ class Result:
     control_torque: np.ndarray | None = None
     #: (T, nfuzzy) the cortical fuzzy controller's torques
     fuzzy_torque: np.ndarray | None = None
+    #: (T, ntrack) the adaptive tracking controller's estimates of the output disturbances
+    adaptive_estimate: np.ndarray | None = None
     tracked_names: tuple = ()
     fuzzy_names: tuple = ()
 
     def __post_init__(self):
         T = len(self.t)
-        for k in ("stimulation", "control_torque", "fuzzy_torque"):
+        for k in OPTIONAL_FIELDS:
             if getattr(self, k) is None:
                 setattr(self, k, np.zeros((T, 0)))
 

@@ -44,7 +44,7 @@ _STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the st
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
        "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit "
-       "ntrack nref_t c0 c1 c2 reflex nhist nfuzzy fuzzy_ngrid").split()
+       "ntrack nref_t c0 c1 c2 reflex nhist nfuzzy fuzzy_ngrid adapt").split()
 
 
 class SimulationError(RuntimeError):
@@ -248,7 +248,8 @@ class Simulator:
         stimulation : muscle stimulation S ∈ [0, 1]: None (0), a scalar or (nmuscle,) constant,
             a callable f(t) -> (nmuscle,), a ``(t, values)`` table, or {muscle name: value |
             callable}; callables are sampled every ``record_every`` and interpolated linearly.
-        tau : prescribed generalized forces, same forms, (nv,) wide, labelled by coordinate.
+        tau : prescribed generalized forces, same forms, (nv,) wide, labelled by coordinate; the
+            controllers do not model them (an external disturbance, e.g. a push).
         environment : :class:`Environment` (default: the ground under the subject's feet when
             the model has a subject, else none).
         seed : seed of the stochastic forces (same seed, same run, bit for bit).
@@ -316,7 +317,8 @@ class Simulator:
             ntrack = len(track_idx)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
-            cfg.update(c0=float(tracking.c0), c1=float(tracking.c1), c2=float(tracking.underactuated_root))
+            cfg.update(c0=float(tracking.c0), c1=float(tracking.c1), c2=float(tracking.underactuated_root),
+                       adapt=float(tracking.adaptation or 0.0))
         rfx, nhist = np.zeros(1), 0
         if reflexes is not None:
             if not fixed or self.integrator == "symplectic":
@@ -330,7 +332,8 @@ class Simulator:
             cfg.update(fuzzy_ngrid=float(fuzzy.ngrid))
         cfg.update(ntrack=ntrack, nref_t=nref_t, reflex=float(reflexes is not None), nhist=nhist, nfuzzy=nfz)
         cfg_arr = np.array([cfg[k] for k in CFG], float)
-        y0 = np.concatenate([q0, v0, a0, i0, [0.0]])
+        nadapt = ntrack if (tracking is not None and tracking.adaptation) else 0
+        y0 = np.concatenate([q0, v0, a0, i0, np.zeros(nadapt), [0.0]])
         flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
         args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
                 env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab, track_idx, ref_tab, rfx, fz]
@@ -339,7 +342,7 @@ class Simulator:
         outs = [np.zeros(nrec), np.zeros((nrec, nq)), np.zeros((nrec, nv)), np.zeros((nrec, max(nmus, 1))),
                 np.zeros((nrec, nb, 6)), np.zeros((nrec, max(npt, 1), 3)), np.zeros(nrec), np.zeros(nrec),
                 np.zeros((nrec, max(nmot, 1))), np.zeros(8), np.zeros((nrec, max(ntrack, 1))),
-                np.zeros((nrec, max(nfz, 1))), np.zeros((nrec, max(nmus, 1)))]
+                np.zeros((nrec, max(nfz, 1))), np.zeros((nrec, max(nmus, 1))), np.zeros((nrec, max(ntrack, 1)))]
         sz_w, sz_iw = ctypes.c_longlong(0), ctypes.c_longlong(0)
         if self._work(cfg_arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(sz_w), ctypes.byref(sz_iw)):
             raise RuntimeError("sim_work failed")
@@ -356,7 +359,7 @@ class Simulator:
                      joint_wrench=outs[4][:n], contact_force=outs[5][:n, :npt], energy=outs[6][:n],
                      work=outs[7][:n], motor_current=outs[8][:n, :nmot], coordinate_names=m.coordinate_names,
                      stimulation=outs[12][:n, :nmus], control_torque=outs[10][:n, :ntrack],
-                     fuzzy_torque=outs[11][:n, :nfz],
+                     fuzzy_torque=outs[11][:n, :nfz], adaptive_estimate=outs[13][:n, :nadapt],
                      tracked_names=tuple(m.coordinate_names[int(i)] for i in track_idx[:ntrack]),
                      fuzzy_names=tuple(fuzzy.coordinates) if fuzzy is not None else (),
                      joint_names=m.joint_names, muscle_names=self.muscle_names, point_names=env["point_names"],
