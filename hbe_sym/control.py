@@ -253,8 +253,11 @@ class FuzzyController:
 
     Attributes
     ----------
-    coordinates : names.  q_range, v_range, u_range : (lo, hi) universes of angle (rad), rate
-        (rad/s) and command (N m); scalars pairs apply to all, or one pair per coordinate.
+    coordinates : names.  q_range, v_range, u_range : (lo, hi) universes of angle (rad), of the
+        second input (rad/s, or N m s with ``momentum``) and of the command (N m); one pair
+        for all, or one pair per coordinate.
+    momentum : the second input is the canonical momentum p = (M(q) q̇)_i, as in the paper's
+        (q̂, p̂) command space, instead of the rate.
     fam : 9×9 output indices (default :func:`default_fam`).  weights : 9×9 (default
         :func:`default_weights`).  ngrid : defuzzification grid.
     """
@@ -266,6 +269,7 @@ class FuzzyController:
     fam: Any = field(default_factory=default_fam)
     weights: Any = field(default_factory=default_weights)
     ngrid: int = 101
+    momentum: bool = False
 
     def pack(self, model) -> np.ndarray:
         n = len(self.coordinates)
@@ -288,7 +292,7 @@ class FuzzyController:
                 if r.shape != (2,) or not r[1] > r[0]:
                     raise ValueError(f"fuzzy {nm} must be (lo, hi) with hi > lo")
                 rng += list(r)
-            rows.append([model.coordinate_id(name), *rng, 0.0, *fam.ravel(), *wts.ravel()])
+            rows.append([model.coordinate_id(name), *rng, float(self.momentum), *fam.ravel(), *wts.ravel()])
         return np.array(rows, float).reshape(n, 170)
 
 

@@ -103,6 +103,12 @@ def test_fuzzy_controller_matches_the_hand_inference(compiled_small):
         r = Simulator(cm, integrator="rk4", dt=1e-3).run(1e-3, q0=[q0], v0=[v0], environment=NONE,
                                                           record_every=1e-3, fuzzy=fz)
         assert r.fuzzy_torque[0, 0] == pytest.approx(mamdani(q0, v0, (-0.5, 0.5), (-2, 2), (-30, 30)), abs=1e-10)
+    # with the canonical momentum p = I q̇ as the second input (the paper's (q̂, p̂) space)
+    I = cm.mass_matrix(np.zeros(1))[0, 0]
+    fzp = FuzzyController(["pivot_rx"], q_range=(-0.5, 0.5), v_range=(-2 * I, 2 * I), u_range=(-30, 30), momentum=True)
+    r = Simulator(cm, integrator="rk4", dt=1e-3).run(1e-3, q0=[0.1], v0=[0.3], environment=NONE, record_every=1e-3,
+                                                      fuzzy=fzp)
+    assert r.fuzzy_torque[0, 0] == pytest.approx(mamdani(0.1, 0.3 * I, (-0.5, 0.5), (-2 * I, 2 * I), (-30, 30)), abs=1e-10)
     # the reference inference itself, checked by hand at the centre: all rule sets symmetric -> 0
     assert mamdani(0.0, 0.0, (-1, 1), (-1, 1), (-10, 10)) == pytest.approx(0.0, abs=1e-12)
     # a positive angle and rate call for a negative command
