@@ -162,6 +162,7 @@ class Simulator:
                 raise ValueError(f"noise must be a scalar, ({nv},), a (t, values) table, a callable or a mapping")
         self._coord, self._mus, self.muscle_names = self._coordinate_tables(m, passive or {})
         self.motors = list(motors)
+        self._adapt_names = ()
         mot = []
         for mo in self.motors:
             if mo.coordinate not in m.coordinate_names:
@@ -333,6 +334,7 @@ class Simulator:
         cfg.update(ntrack=ntrack, nref_t=nref_t, reflex=float(reflexes is not None), nhist=nhist, nfuzzy=nfz)
         cfg_arr = np.array([cfg[k] for k in CFG], float)
         nadapt = ntrack if (tracking is not None and tracking.adaptation) else 0
+        self._adapt_names = tuple(m.coordinate_names[int(i)] for i in track_idx[:nadapt])
         y0 = np.concatenate([q0, v0, a0, i0, np.zeros(nadapt), [0.0]])
         flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
         args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
@@ -387,6 +389,9 @@ class Simulator:
         idx -= self.nmuscle
         if idx < len(self.motors):
             return f"current of motor on {self.motors[idx].coordinate!r}"
+        idx -= len(self.motors)
+        if idx < len(self._adapt_names):
+            return f"adaptive estimate on {self._adapt_names[idx]!r}"
         return "the work integral"
 
 
