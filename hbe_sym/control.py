@@ -316,22 +316,16 @@ def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int =
 
     ``coordinates``: ``"joints"`` (all but the floating root's six) or ``"all"``.
     """
-    import sys
     from pathlib import Path
 
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
     from scipy.interpolate import CubicSpline
+
+    from .body.tomlio import read_toml
 
     path = Path(name) if str(name).endswith(".toml") else MOTIONS_DIR / f"{name}.toml"
     if not path.is_file():
         raise ValueError(f"no movement {name!r}; shipped: {motion_names()}")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    doc = read_toml(path)  # a malformed file raises an error naming it (a ValueError)
     keys = doc.get("key")
     if not isinstance(keys, list) or len(keys) < 2:
         raise ValueError(f"{path}: needs at least two [[key]] frames")

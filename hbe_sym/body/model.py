@@ -35,13 +35,10 @@ class ModelError(ValueError):
 
 def rot_xyz(phi: float, psi: float, theta: float) -> np.ndarray:
     """A = R_x(φ)·R_y(ψ)·R_z(θ) as a numpy 3×3 (the paper's Euler order)."""
-    c1, s1 = np.cos(phi), np.sin(phi)
-    c2, s2 = np.cos(psi), np.sin(psi)
-    c3, s3 = np.cos(theta), np.sin(theta)
-    rx = np.array([[1, 0, 0], [0, c1, -s1], [0, s1, c1]])
-    ry = np.array([[c2, 0, s2], [0, 1, 0], [-s2, 0, c2]])
-    rz = np.array([[c3, -s3, 0], [s3, c3, 0], [0, 0, 1]])
-    return rx @ ry @ rz
+    from ..backend import NUMPY
+    from ..derive.joint import rot_xyz as rot_rows
+
+    return np.array(rot_rows(NUMPY, float(phi), float(psi), float(theta)), dtype=float)
 
 
 @dataclass
