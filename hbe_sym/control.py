@@ -102,16 +102,23 @@ class SpinalReflexes:
 # -- tracking --------------------------------------------------------------------------------------
 @dataclass
 class Reference:
-    """Reference trajectories y_R(t) with derivatives, from samples by cubic splines.
+    """Reference trajectories y_R(t) with derivatives up to the third, from samples.
 
-    ``t`` (T,), ``q`` (T, m); :meth:`tables` samples y_R, y_R′, y_R″ on a grid.
+    ``t`` (T,), ``q`` (T, m). The samples are joined by a quintic interpolating spline, which
+    has continuous derivatives up to the fourth: the jerk y_R‴ that tracking through the
+    muscles (relative degree 3) needs is continuous. Its end conditions are not-a-knot, or with
+    ``at_rest=True`` zero rate and acceleration at both ends (for samples of a movement that
+    starts and ends at rest; on samples that do not, it bends sharply in the first and last
+    interval). :meth:`tables` samples y_R … y_R‴ on a grid; the reference holds its end values
+    outside [t₀, t_end].
     """
 
     t: Sequence[float]
     q: Any
+    at_rest: bool = False
 
     def __post_init__(self):
-        from scipy.interpolate import CubicSpline
+        from scipy.interpolate import make_interp_spline
 
         t = np.asarray(self.t, float)
         q = np.asarray(self.q, float)
@@ -121,84 +128,164 @@ class Reference:
             raise ValueError("Reference needs increasing times t (T,) and samples q (T, m)")
         if not np.all(np.isfinite(q)):
             raise ValueError("Reference samples must be finite")
-        self._spline = CubicSpline(t, q, bc_type="clamped")
+        if len(t) < 6 and not self.at_rest:
+            raise ValueError("Reference needs at least 6 samples for its quintic spline (or at_rest=True)")
+        zero = np.zeros(q.shape[1])
+        rest = [(1, zero), (2, zero)]
+        self._spline = make_interp_spline(t, q, k=5, bc_type=(rest, rest) if self.at_rest else None)
         self.m = q.shape[1]
+        self._t0, self._t1 = t[0], t[-1]
 
     def __call__(self, t, nu: int = 0):
-        return self._spline(t, nu)
+        t = np.asarray(t, float)
+        out = self._spline(np.clip(t, self._t0, self._t1), nu)
+        if nu > 0:
+            # at rest outside the reference's span
+            outside = (t < self._t0) | (t > self._t1)
+            out = np.where(outside.reshape(outside.shape + (1,) * (out.ndim - outside.ndim)), 0.0, out)
+        return out
 
     def tables(self, grid: np.ndarray) -> np.ndarray:
-        """(len(grid), 3 m): y_R, y_R′, y_R″ per row (held beyond the samples' ends)."""
-        t0, t1 = self._spline.x[0], self._spline.x[-1]
-        g = np.clip(grid, t0, t1)
-        out = np.hstack([self._spline(g, 0), self._spline(g, 1), self._spline(g, 2)])
-        out[grid > t1, self.m:] = 0.0
-        out[grid < t0, self.m:] = 0.0
-        return out
+        """(len(grid), 4 m): y_R, y_R′, y_R″, y_R‴ per row."""
+        return np.hstack([self(grid, nu) for nu in range(4)])
 
 
 @dataclass
 class Tracking:
-    """The Lie-derivative tracking controller for chosen coordinates.
+    """The cerebellar Lie-derivative tracking controller for chosen coordinates.
 
-    ``coordinates``: a list of names, ``"all"``, or ``"joints"`` — every coordinate but the
-    floating root's six, which stay unactuated (contact-consistent control: the body moves its
-    root only through its contacts and momentum; no residual forces). With ``"all"`` on a
-    floating body, the controller's forces on the root are the residual actuation (reported in
-    ``Result.control_torque``). ``c0``, ``c1`` are the coefficients of the error dynamics
-    e″ + c₁ e′ + c₀ e = 0 (Hurwitz: both positive).
+    ``coordinates``: a list of names, or
+
+    * ``"all"``: every coordinate; on a floating body the controller's forces on the root are
+      the residual actuation (reported in ``Result.control_torque``);
+    * ``"joints"``: every coordinate but the floating root's six, which stay unactuated
+      (contact-consistent control: the body moves its root only through its contacts and
+      momentum; no residual forces);
+    * ``"rotations"``: the rotations of every joint but a floating root; the translations
+      (the passive discs and joint laxities) and the root are left to the dynamics;
+    * ``"root+rotations"``: the same and the floating root's six, driven by residual forces.
+
+    ``muscles=False``: the outputs are driven by generalized forces (relative degree 2), with
+    the error dynamics e″ + c₁ e′ + c₀ e = 0.
+
+    ``muscles=True``: every tracked rotation is driven through the stimulation of its two
+    muscles (relative degree 3: stimulation → Wilkie's excitation dynamics → Hill force →
+    acceleration), with the error dynamics e‴ + c₂ e″ + c₁ e′ + c₀ e = 0; the stimulation is
+    limited to [0, 1] and the muscles to their force–velocity curve, so tracking is only as
+    good as the muscles are strong and fast. Tracked translations and root coordinates (no
+    muscles) are driven by generalized forces, with the gains ``force_gains`` = (c₀, c₁).
+    Both polynomials must be Hurwitz.
     """
 
     coordinates: Any
     reference: Reference
     c0: float = 400.0
     c1: float = 40.0
+    c2: float | None = None
     grid_dt: float | None = None
     #: adaptation gain Γ > 0 of the adaptive form (None: the rigid law). It estimates a constant
     #: generalized disturbance θ on the outputs (an unmodelled load or push: the prescribed
     #: ``tau`` of a run is such a disturbance) with θ̂′ = Γ [M⁻¹ (p₁₂ e + p₂₂ e′)]_T, where P
     #: solves Aᵀ P + P A = −I for the error dynamics A = [[0, 1], [−c₀, −c₁]]; then
     #: V = xᵀ P x + θ̃ᵀ θ̃ / Γ is non-increasing and e → 0 (Craig, Hsu & Sastry 1987; the
-    #: adaptive Lie-derivative controller of Sastry & Isidori 1989).
+    #: adaptive Lie-derivative controller of Sastry & Isidori 1989). Relative degree 2 only.
     adaptation: float | None = None
+    muscles: bool = False
+    force_gains: tuple | None = None
 
     @classmethod
-    def critically_damped(cls, coordinates, reference, omega: float, **kw) -> "Tracking":
-        """Gains of a critically damped error with natural frequency ``omega`` (rad/s)."""
+    def critically_damped(cls, coordinates, reference, omega: float, muscles: bool = False, **kw) -> "Tracking":
+        """Gains of a critically damped error with natural frequency ``omega`` (rad/s):
+        (s + ω)² for force-driven outputs, (s + ω)³ for muscle-driven ones."""
+        if muscles:
+            return cls(coordinates, reference, c0=omega**3, c1=3 * omega**2, c2=3 * omega, muscles=True,
+                       force_gains=(omega**2, 2 * omega), **kw)
         return cls(coordinates, reference, c0=omega**2, c1=2 * omega, **kw)
 
     @property
     def underactuated_root(self) -> bool:
-        return isinstance(self.coordinates, str) and self.coordinates == "joints"
+        return isinstance(self.coordinates, str) and self.coordinates in ("joints", "rotations")
+
+    @staticmethod
+    def _floating_root(model) -> bool:
+        return model.body_parent[0] == -1 and bool(np.all(model.joint_dofmask[0])) and model.joint_nq[0] == 6
 
     def indices(self, model) -> np.ndarray:
-        if isinstance(self.coordinates, str) and self.coordinates == "all":
-            return np.arange(model.nv)
-        if self.underactuated_root:
-            if model.body_parent[0] != -1 or not np.all(model.joint_dofmask[0]):
-                raise ValueError('tracking "joints" needs a floating root with all six coordinates free')
-            return np.arange(6, model.nv)
+        names = model.coordinate_names
+        rot = np.array([n[-2] == "r" for n in names])
+        if isinstance(self.coordinates, str):
+            mode = self.coordinates
+            if mode == "all":
+                return np.arange(model.nv)
+            if mode not in ("joints", "rotations", "root+rotations"):
+                raise ValueError(f"tracking: unknown coordinate set {mode!r} (all, joints, rotations, "
+                                 "root+rotations, or a list of names)")
+            root = 6 if self._floating_root(model) else 0
+            if mode == "joints":
+                if not root:
+                    raise ValueError('tracking "joints" needs a floating root with all six coordinates free')
+                return np.arange(6, model.nv)
+            sel = [i for i in range(root, model.nv) if rot[i]]
+            return np.array((list(range(root)) if mode == "root+rotations" else []) + sel, int)
         names = list(self.coordinates)
         bad = [n for n in names if n not in model.coordinate_names]
         if bad:
             raise ValueError(f"tracking: unknown coordinates {bad[:5]}")
         return np.array([model.coordinate_id(n) for n in names], int)
 
-    def pack(self, model, duration: float, record_every: float) -> tuple:
+    def levels(self, model, idx: np.ndarray, muscle_table: np.ndarray) -> np.ndarray:
+        """Per output, 2 (driven by a generalized force) or 3 (driven through its muscles)."""
+        if not self.muscles:
+            return np.full(len(idx), 2.0)
+        names = model.coordinate_names
+        root = 6 if self._floating_root(model) else 0
+        strong = {}
+        for c, sgn, F0 in muscle_table[:, :3]:
+            strong.setdefault(int(c), set()).add(sgn if F0 > 0 else 0.0)
+        out = []
+        for i in idx:
+            if names[i][-2] != "r" or i < root:
+                out.append(2.0)
+            elif strong.get(int(i), set()) >= {1.0, -1.0}:
+                out.append(3.0)
+            else:
+                raise ValueError(f"tracking through muscles: coordinate {names[i]!r} has no pair of muscles "
+                                 "with F0 > 0")
+        return np.array(out)
+
+    def pack(self, model, duration: float, record_every: float, muscle_table: np.ndarray | None = None) -> tuple:
+        """(track table (m, 2): coordinate and level, reference table, its length, gains)."""
         idx = self.indices(model)
         if self.reference.m != len(idx):
             raise ValueError(f"tracking: the reference has {self.reference.m} outputs for {len(idx)} coordinates")
-        if not (self.c0 > 0 and self.c1 > 0):
-            raise ValueError("tracking gains c0, c1 must be positive (a Hurwitz error polynomial)")
+        lv = self.levels(model, idx, np.zeros((0, 7)) if muscle_table is None else muscle_table)
+        if self.muscles:
+            if self.c2 is None:
+                raise ValueError("tracking through muscles needs c2 (the error polynomial has order 3)")
+            c0, c1, c2 = float(self.c0), float(self.c1), float(self.c2)
+            # Routh–Hurwitz for s³ + c₂ s² + c₁ s + c₀
+            if not (c0 > 0 and c1 > 0 and c2 > 0 and c2 * c1 > c0):
+                raise ValueError("tracking gains c0, c1, c2 must make s³ + c2 s² + c1 s + c0 Hurwitz "
+                                 "(all positive, c2 c1 > c0)")
+            f0, f1 = self.force_gains if self.force_gains is not None else (c1 / 3.0, np.sqrt(4 * c1 / 3.0))
+            if not (f0 > 0 and f1 > 0):
+                raise ValueError("tracking force_gains must be positive (a Hurwitz error polynomial)")
+            gains = dict(c0=float(f0), c1=float(f1), k0=c0, k1=c1, k2=c2)
+            if self.adaptation is not None:
+                raise ValueError("the adaptive form is for outputs driven by generalized forces (muscles=False)")
+        else:
+            if not (self.c0 > 0 and self.c1 > 0):
+                raise ValueError("tracking gains c0, c1 must be positive (a Hurwitz error polynomial)")
+            gains = dict(c0=float(self.c0), c1=float(self.c1), k0=0.0, k1=0.0, k2=0.0)
         if self.adaptation is not None and not self.adaptation > 0:
             raise ValueError("the adaptation gain must be positive")
         step = self.grid_dt or min(record_every, 1e-3)
         grid = np.arange(0.0, duration + step, step)
         tab = np.concatenate([grid, self.reference.tables(grid).ravel()])
-        return idx.astype(float), tab, len(grid)
+        return np.column_stack([idx.astype(float), lv]), tab, len(grid), gains
 
 
-# -- fuzzy ---------------------------------------------------------------------------------------------
+# -- cortical fuzzy control ------------------------------------------------------------------------
 def default_fam() -> np.ndarray:
     """The 9×9 FAM of a PD-like stabiliser: output index 8 − clip(k + l − 4, 0, 8).
 
@@ -310,15 +397,16 @@ def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int =
 
     ``name`` is a shipped movement (:func:`motion_names`) or a path to a keyframe TOML file
     (``[[key]]`` tables with ``t`` and a ``[key.q]`` table of coordinate values; unnamed
-    coordinates keep their value in ``q0``). The keyframes are joined by clamped cubic splines
-    (zero rate at every key is not imposed: only at the ends), so the reference has continuous
-    velocity and acceleration.
+    coordinates keep their value in ``q0``). The keyframes are joined by a quintic spline at
+    rest at both ends (zero rate and acceleration; not at every key), so the reference has
+    continuous derivatives up to the fourth, as tracking through the muscles needs.
 
-    ``coordinates``: ``"joints"`` (all but the floating root's six) or ``"all"``.
+    ``coordinates``: any coordinate set of :class:`Tracking` (``"joints"``, ``"all"``,
+    ``"rotations"``, ``"root+rotations"``, or a list of names).
     """
     from pathlib import Path
 
-    from scipy.interpolate import CubicSpline
+    from scipy.interpolate import make_interp_spline
 
     from .body.tomlio import read_toml
 
@@ -344,10 +432,12 @@ def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int =
     times = np.array(times)
     if np.any(np.diff(times) <= 0):
         raise ValueError(f"{path}: key times must increase")
-    spline = CubicSpline(times, np.array(frames), bc_type="clamped")
-    grid = np.linspace(times[0], times[-1], max(2, int((times[-1] - times[0]) * samples_per_s) + 1))
-    sel = slice(6, None) if coordinates == "joints" else slice(None)
-    return Reference(grid, spline(grid)[:, sel]), coordinates
+    zero = np.zeros(model.nq)
+    rest = [(1, zero), (2, zero)]
+    spline = make_interp_spline(times, np.array(frames), k=5, bc_type=(rest, rest))
+    grid = np.linspace(times[0], times[-1], max(6, int((times[-1] - times[0]) * samples_per_s) + 1))
+    sel = Tracking(coordinates, None).indices(model)
+    return Reference(grid, spline(grid)[:, sel], at_rest=True), coordinates
 
 
 def tracking_efficiency(result, reference: Reference, coordinates=None) -> float:

@@ -25,7 +25,7 @@ __all__ = ["Family", "build_families", "CRBA_STRIDE", "FAMILY_NAMES"]
 #: doubles per body in the crba_data kernel's output: joint origin (3), six axes (18), composite inertia (10)
 CRBA_STRIDE = 31
 
-FAMILY_NAMES = ("fd", "id", "energy", "hamilton", "kin", "crba", "sim")
+FAMILY_NAMES = ("fd", "id", "energy", "hamilton", "kin", "crba", "sim", "hd")
 
 #: doubles per body in body_state: R (9, row-major), origin (3), origin velocity (3), ω (3); world frame
 BODY_STATE_STRIDE = 18
@@ -188,5 +188,30 @@ def build_families(model, prefix: str) -> list:
         ("joint_wrench", ca.Function(f"{prefix}_joint_wrench", [q, v, u, fext, p],
                                      [dense([x for w in wrenches for x in w])]),
          ["q", "v", "a", "fext", "p"], ["wrench"]),
+    ]))
+    # hybrid dynamics: prescribed accelerations on some coordinates, given forces on the rest
+    # (a runtime 0/1 mask "free"), and its derivative along a tangent (forward mode): what the
+    # cerebellar controller needs to prescribe outputs' accelerations (relative degree 2) or
+    # their jerks through the muscles (relative degree 3), O(n) either way
+    aa = ca.SX.sym("a", model.nv)
+    tt = ca.SX.sym("tau", model.nv)
+    free = ca.SX.sym("free", model.nv)
+    fext3 = ca.SX.sym("fext", 6 * model.nbody)
+    f3 = lst(fext3)
+    a_hd, t_hd = derive.hybrid_dynamics(model, ql, vl, lst(aa), lst(tt), lst(free), pl, bk=bk,
+                                        f_ext=[f3[6 * i: 6 * i + 6] for i in range(model.nbody)])
+    out_hd = ca.vertcat(dense(a_hd), dense(t_hd))
+    x_hd = ca.vertcat(q, v, aa, tt, fext3)
+    dq, dv = ca.SX.sym("dq", model.nq), ca.SX.sym("dv", model.nv)
+    da, dt = ca.SX.sym("da", model.nv), ca.SX.sym("dtau", model.nv)
+    dfe = ca.SX.sym("dfext", 6 * model.nbody)
+    d_hd = ca.jtimes(out_hd, x_hd, ca.vertcat(dq, dv, da, dt, dfe))
+    n = model.nv
+    fam.append(Family("hd", [
+        ("hd", ca.Function(f"{prefix}_hd", [q, v, aa, tt, free, fext3, p], [out_hd[:n], out_hd[n:]]),
+         ["q", "v", "a", "tau", "free", "fext", "p"], ["a", "tau"]),
+        ("hd_dot", ca.Function(f"{prefix}_hd_dot", [q, v, aa, tt, free, fext3, p, dq, dv, da, dt, dfe],
+                               [ca.densify(d_hd[:n]), ca.densify(d_hd[n:])]),
+         ["q", "v", "a", "tau", "free", "fext", "p", "dq", "dv", "da", "dtau", "dfext"], ["da", "dtau"]),
     ]))
     return fam

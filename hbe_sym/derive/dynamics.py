@@ -25,7 +25,7 @@ from . import spatial as sp
 
 __all__ = ["Params", "forward_kinematics", "rnea", "crba", "aba", "kinetic_energy",
            "potential_energy", "lagrangian", "hamiltonian", "momentum", "body_velocities",
-           "com_position", "spd_solve", "body_states"]
+           "com_position", "spd_solve", "body_states", "hybrid_dynamics"]
 
 
 class Params:
@@ -324,6 +324,10 @@ def _inertia6(inertia: tuple) -> list:
     return [[cols[c][r] for c in range(6)] for r in range(6)]
 
 
+def _dot6(a: Sequence, b: Sequence) -> Any:
+    return sum((a[k] * b[k] for k in range(6)), 0.0)
+
+
 def _mat6_apply(M: list, x: list) -> list:
     return [sum((M[r][c] * x[c] for c in range(6)), 0.0) for r in range(6)]
 
@@ -474,6 +478,113 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
             ai = sp.add(ai, sp.scale(qi[s], jd.S[s]))
         acc[i] = ai
     return qdd
+
+
+def hybrid_dynamics(model, q, v, a, tau, free, params=None, bk=None, gravity: bool = True, f_ext=None) -> tuple:
+    """Hybrid dynamics: given accelerations on some coordinates and forces on the others, the rest.
+
+    Coordinate k is *free* when ``free[k] = 1``: its generalized force ``tau[k]`` is given and
+    its acceleration is found; it is *prescribed* when ``free[k] = 0``: its acceleration
+    ``a[k]`` is given and the force it takes to realise it is found. ``free`` may be numbers
+    or symbols (a runtime 0/1 mask of a compiled function). All free gives the forward
+    dynamics (ABA), none free the inverse dynamics (RNEA).
+
+    The articulated-body recursion of Featherstone's hybrid dynamics (Featherstone 2008,
+    sec. 9.2; Featherstone & Orin 2000): a prescribed coordinate's known acceleration joins the
+    joint's bias acceleration c, and each joint's D = Sᵀ I^A S is taken on its free columns
+    only, written for a runtime mask m as D_m = diag(m) D diag(m) + diag(1 − m) (the identity
+    on the prescribed block, which then passes nothing). The force across joint i is
+    f_i = I^A_i a_i + p^A_i, and τ_i = S_iᵀ f_i.
+
+    Returns
+    -------
+    (a_out, tau_out) : lists (nv,), the accelerations of all coordinates (the given ones on the
+    prescribed) and the generalized forces of all coordinates (S_iᵀ f_i; on the free ones this
+    reproduces the given ``tau``, an identity the tests check).
+    """
+    P, q, v, bk = _setup(model, q, v, params, bk)
+    a, tau, free = list(a), list(tau), list(free)
+    js = _joints(model, P, q, v, bk)
+    nb = model.nbody
+    g = P.gravity
+    vel, cbias, IA, pA = [None] * nb, [None] * nb, [None] * nb, [None] * nb
+    # pass 1: velocities, bias accelerations with the prescribed accelerations, bias forces
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
+        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
+        vi = sp.add(vp, jd.vJ)
+        vel[i] = vi
+        ci = sp.add(jd.cJ, sp.motion_cross(vi, jd.vJ))
+        for s in range(k):
+            ci = sp.add(ci, sp.scale((1.0 - free[o + s]) * a[o + s], jd.S[s]))
+        cbias[i] = ci
+        inertia = P.inertia(i)
+        IA[i] = _inertia6(inertia)
+        pA[i] = sp.force_cross(vi, sp.inertia_apply(inertia, vi))
+        if f_ext is not None and f_ext[i] is not None:
+            pA[i] = sp.sub(pA[i], f_ext[i])
+    # pass 2: articulated inertias and bias forces through the free columns, leaves to root
+    Um, fac, u = [None] * nb, [None] * nb, [None] * nb
+    for i in range(nb - 1, -1, -1):
+        jd = js[i]
+        par = int(model.body_parent[i])
+        o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
+        m = free[o: o + k]
+        Ia = IA[i]
+        U = [sp.scale(m[s], _mat6_apply(Ia, jd.S[s])) for s in range(k)]  # free columns of I^A S
+        D = [[0.0] * k for _ in range(k)]
+        for r in range(k):
+            for s in range(r, k):
+                D[r][s] = _dot6(jd.S[r], U[s]) * m[r]
+                D[s][r] = D[r][s]
+            D[r][r] = D[r][r] + (1.0 - m[r])
+        ui = [m[s] * (tau[o + s] - _dot6(jd.S[s], pA[i])) for s in range(k)]
+        Um[i], u[i] = U, ui
+        fac[i] = ldl(D) if k > 0 else None
+        if par < 0:
+            continue
+        if k > 0:
+            # I^a = I^A − U D⁻¹ Uᵀ, p^a = p^A + I^a c + U D⁻¹ u
+            Dinv_Ut = [ldl_solve(fac[i], [U[s][r] for s in range(k)]) for r in range(6)]
+            Iaa = [[0.0] * 6 for _ in range(6)]
+            for r in range(6):
+                for c in range(r, 6):
+                    Iaa[r][c] = Ia[r][c] - sum((U[s][r] * Dinv_Ut[c][s] for s in range(k)), 0.0)
+                    Iaa[c][r] = Iaa[r][c]
+            Dinv_u = ldl_solve(fac[i], ui)
+            pa = sp.add(sp.add(pA[i], _mat6_apply(Iaa, cbias[i])),
+                        [sum((U[s][r] * Dinv_u[s] for s in range(k)), 0.0) for r in range(6)])
+        else:
+            Iaa = Ia
+            pa = sp.add(pA[i], _mat6_apply(Ia, cbias[i]))
+        Ip = _spatial_to_parent(jd.R, jd.p, Iaa)
+        IA[par] = [[IA[par][r][c] + Ip[r][c] for c in range(6)] for r in range(6)]
+        pA[par] = sp.add(pA[par], sp.force_to_parent(jd.R, jd.p, pa))
+    # pass 3: accelerations root to leaves, and the force across every joint
+    acc = [None] * nb
+    a_out, tau_out = [None] * model.nv, [None] * model.nv
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
+        if par < 0:
+            a0 = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
+            ap = sp.motion_to_child(jd.R, jd.p, a0)
+        else:
+            ap = sp.motion_to_child(jd.R, jd.p, acc[par])
+        ai = sp.add(ap, cbias[i])
+        if k > 0:
+            U = Um[i]
+            rhs = [u[i][s] - _dot6(U[s], ai) for s in range(k)]
+            qf = ldl_solve(fac[i], rhs)  # zero on the prescribed columns
+            for s in range(k):
+                ai = sp.add(ai, sp.scale(qf[s], jd.S[s]))
+                a_out[o + s] = qf[s] + (1.0 - free[o + s]) * a[o + s]
+        acc[i] = ai
+        fi = sp.add(_mat6_apply(IA[i], ai), pA[i])
+        for s in range(k):
+            tau_out[o + s] = _dot6(jd.S[s], fi)
+    return a_out, tau_out
 
 
 def body_states(model, q, v, params=None, bk=None) -> list:

@@ -44,7 +44,7 @@ _STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the st
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
        "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit "
-       "ntrack nref_t c0 c1 c2 reflex nhist nfuzzy fuzzy_ngrid adapt").split()
+       "ntrack nref_t c0 c1 k0 reflex nhist nfuzzy fuzzy_ngrid adapt k1 k2").split()
 
 
 class SimulationError(RuntimeError):
@@ -312,14 +312,14 @@ class Simulator:
                    nrec=nrec, rom_k=self.rom_stiffness, rom_w=self.rom_width, ecc_n=self.eccentric_max,
                    fp_tol=self.fixed_point_tol, fp_maxit=float(self.fixed_point_maxit))
         # controllers
-        track_idx, ref_tab, nref_t, ntrack = np.zeros(1), np.zeros(1), 0, 0
+        track, ref_tab, nref_t, ntrack = np.zeros((0, 2)), np.zeros(1), 0, 0
         if tracking is not None:
-            track_idx, ref_tab, nref_t = tracking.pack(m, duration, record_every)
-            ntrack = len(track_idx)
+            track, ref_tab, nref_t, gains = tracking.pack(m, duration, record_every, self._mus)
+            ntrack = len(track)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
-            cfg.update(c0=float(tracking.c0), c1=float(tracking.c1), c2=float(tracking.underactuated_root),
-                       adapt=float(tracking.adaptation or 0.0))
+            cfg.update(adapt=float(tracking.adaptation or 0.0), **gains)
+        track_idx = track[:, 0] if ntrack else np.zeros(1)
         rfx, nhist = np.zeros(1), 0
         if reflexes is not None:
             if not fixed or self.integrator == "symplectic":
@@ -338,7 +338,7 @@ class Simulator:
         y0 = np.concatenate([q0, v0, a0, i0, np.zeros(nadapt), [0.0]])
         flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
         args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
-                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab, track_idx, ref_tab, rfx, fz]
+                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab, track, ref_tab, rfx, fz]
         args = [flat(a) for a in args]
         nb = m.nbody
         outs = [np.zeros(nrec), np.zeros((nrec, nq)), np.zeros((nrec, nv)), np.zeros((nrec, max(nmus, 1))),
