@@ -63,6 +63,7 @@ class CompiledModel:
         self._fd, self._id, self._M = f["fd"], f["id"], f["M"]
         self._cv, self._g, self._energy = f["coriolis"], f["gravity"], f["energy"]
         self._H, self._ham, self._fk, self._com = f["hamiltonian"], f["hamilton"], f["fk"], f["com"]
+        self._hd, self._hd_dot = f["hd"], f["hd_dot"]
 
     # -- sizes and names ---------------------------------------------------------------------
     @property
@@ -128,6 +129,32 @@ class CompiledModel:
     def gravity_forces(self, q) -> np.ndarray:
         """Generalized gravity g(q) = ∂V/∂q."""
         return self._g(q, self.params)
+
+    def hybrid_dynamics(self, q, v, a, tau, free, fext=None) -> tuple:
+        """Hybrid dynamics: coordinates with ``free = 1`` take ``tau`` and get accelerations,
+        the others (``free = 0``) take ``a`` and get the forces that realise it.
+
+        ``fext``: (nbody, 6) external wrenches (force first; body frame at the body origin).
+        Returns ``(a, tau)`` for all coordinates; (nv,) each, or (N, nv) batched.
+        """
+        return self._hd(q, v, a, tau, free, self._fext(fext, q), self.params)
+
+    def hybrid_dynamics_derivative(self, q, v, a, tau, free, dq, dv, da, dtau, fext=None, dfext=None) -> tuple:
+        """The directional derivative of :meth:`hybrid_dynamics` along (dq, dv, da, dtau, dfext)
+        (forward mode, exact): ``(da_out, dtau_out)``. Along the flow (dq = v, dv = a) it is the
+        time derivative the relative-degree-3 tracking law needs."""
+        return self._hd_dot(q, v, a, tau, free, self._fext(fext, q), self.params, dq, dv, da, dtau,
+                            self._fext(dfext, q))
+
+    def _fext(self, fext, q):
+        nb = self.model.nbody
+        if fext is None:
+            shape = np.shape(q)[:-1] + (6 * nb,)
+            return np.zeros(shape)
+        f = np.asarray(fext, float)
+        if f.shape[-2:] != (nb, 6):
+            raise ValueError(f"fext must have shape (..., {nb}, 6), got {f.shape}")
+        return f.reshape(f.shape[:-2] + (6 * nb,))
 
     # -- energies and the Hamiltonian form ------------------------------------------------------
     def kinetic_energy(self, q, v):

@@ -34,6 +34,73 @@ def test_tracking_error_follows_the_prescribed_dynamics(compiled_small):
         np.testing.assert_allclose(r.energy - r.energy[0], r.work, atol=5e-5)
 
 
+def test_tracking_through_muscles_follows_third_order_dynamics(compiled_small):
+    """Relative degree 3 (stimulation -> excitation dynamics -> Hill force -> motion): the error
+    obeys (d/dt + ω)³ e = 0, e = (e₀ + (e₀′ + ω e₀) t + ½ (e₀″ + 2ω e₀′ + ω² e₀) t²) e^{−ωt},
+    with the stimulation inside [0, 1] all along."""
+    cm = compiled_small["double_pendulum"]
+    t = np.linspace(0, 2, 201)
+    ref = Reference(t, np.column_stack([0.3 * np.sin(2 * t), 0.2 * np.cos(3 * t)]))
+    w = 10.0
+    tr = Tracking.critically_damped("all", ref, omega=w, muscles=True)
+    assert (tr.c0, tr.c1, tr.c2) == (w**3, 3 * w**2, 3 * w)
+    sim = Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": 40.0, "F0_neg": 40.0})
+    q0 = np.array([0.4, 0.0])
+    r = sim.run(2.0, q0=q0, environment=NONE, record_every=0.01, tracking=tr, activation0=0.2)
+    e, de = r.q - ref(r.t), r.v - ref(r.t, 1)
+    # at the start the muscles' co-contraction cancels (v = 0): the acceleration is gravity's
+    dde0 = cm.forward_dynamics(q0, np.zeros(2), np.zeros(2)) - ref(0.0, 2)
+    T = r.t[:, None]
+    closed = (e[0] + (de[0] + w * e[0]) * T + 0.5 * (dde0 + 2 * w * de[0] + w**2 * e[0]) * T**2) * np.exp(-w * T)
+    assert np.abs(e).max() > 0.1
+    np.testing.assert_allclose(e, closed, atol=1e-7)
+    # the controller drove the muscles (both directions), inside their limits
+    assert r.stimulation.max() < 1.0 and r.stimulation.max() > 0.05
+    assert r.activation.min() >= 0.0
+    # the recorded control is the muscles' torque on each output; the energy balance closes
+    assert r.control_torque.shape == (len(r.t), 2)
+    np.testing.assert_allclose(r.energy - r.energy[0], r.work, atol=5e-5)
+
+
+def test_weak_muscles_saturate_and_track_worse(compiled_small):
+    """Muscles too weak for the commanded motion: the stimulation saturates at 1 and the
+    tracking efficiency falls below the strong muscles' (the 90 % target is then meaningful)."""
+    from hbe_sym.control import tracking_efficiency
+
+    cm = compiled_small["pendulum"]
+    t = np.linspace(0, 2, 201)
+    ref = Reference(t, 0.8 * np.sin(3 * t) ** 3)  # starts at rest: no initial error
+    tr = Tracking.critically_damped("all", ref, omega=15.0, muscles=True)
+    effs = {}
+    for F0 in (200.0, 6.0):
+        r = Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": F0, "F0_neg": F0}).run(
+            2.0, environment=NONE, record_every=0.01, tracking=tr)
+        effs[F0] = tracking_efficiency(r, ref)
+        print(F0, effs[F0], r.stimulation.max())
+        if F0 == 6.0:
+            assert r.stimulation.max() == 1.0
+            assert np.abs(r.control_torque).max() <= 6.0 * 1.8 + 1e-9  # never beyond F0 × the eccentric plateau
+    assert effs[200.0] > 99.0
+    assert effs[6.0] < effs[200.0] - 5.0
+
+
+def test_muscle_tracking_errors(compiled_small):
+    cm = compiled_small["pendulum"]
+    t = np.linspace(0, 1, 11)
+    ref = Reference(t, 0 * t)
+    sim = Simulator(cm, integrator="rk4", dt=1e-3)
+    with pytest.raises(ValueError, match="no pair of muscles"):
+        sim.run(0.1, environment=NONE, tracking=Tracking.critically_damped("all", ref, 10.0, muscles=True))
+    sim = Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": 10.0, "F0_neg": 10.0})
+    with pytest.raises(ValueError, match="Hurwitz"):
+        sim.run(0.1, environment=NONE, tracking=Tracking("all", ref, c0=100.0, c1=1.0, c2=1.0, muscles=True))
+    with pytest.raises(ValueError, match="adaptive"):
+        sim.run(0.1, environment=NONE, tracking=Tracking.critically_damped("all", ref, 10.0, muscles=True,
+                                                                          adaptation=1.0))
+    with pytest.raises(ValueError, match="unknown coordinate set"):
+        sim.run(0.1, environment=NONE, tracking=Tracking("everything", ref))
+
+
 def test_full_body_tracking_with_residual_root_effort(full_body):
     """All 270 coordinates track a small squat-like motion; the root's forces are the residual."""
     m = full_body.model
