@@ -192,6 +192,10 @@ class Tracking:
     adaptation: float | None = None
     muscles: bool = False
     force_gains: tuple | None = None
+    #: with muscles: start the muscle-driven outputs' muscles at the activation that realises
+    #: the reference acceleration at t = 0 (a body holding its posture), on top of the run's
+    #: ``activation0``; False keeps ``activation0`` as given
+    settle: bool = True
 
     @classmethod
     def critically_damped(cls, coordinates, reference, omega: float, muscles: bool = False, **kw) -> "Tracking":

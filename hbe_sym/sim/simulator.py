@@ -44,7 +44,7 @@ _STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the st
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
        "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit "
-       "ntrack nref_t c0 c1 k0 reflex nhist nfuzzy fuzzy_ngrid adapt k1 k2").split()
+       "ntrack nref_t c0 c1 k0 reflex nhist nfuzzy fuzzy_ngrid adapt k1 k2 settle").split()
 
 
 class SimulationError(RuntimeError):
@@ -318,8 +318,8 @@ class Simulator:
             ntrack = len(track)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
-            cfg.update(adapt=float(tracking.adaptation or 0.0), **gains)
-        track_idx = track[:, 0] if ntrack else np.zeros(1)
+            cfg.update(adapt=float(tracking.adaptation or 0.0), settle=float(bool(tracking.settle)), **gains)
+        track_idx = track[:ntrack, 0] if ntrack else np.zeros(1)
         rfx, nhist = np.zeros(1), 0
         if reflexes is not None:
             if not fixed or self.integrator == "symplectic":
