@@ -211,6 +211,37 @@ def test_controller_errors(compiled_small):
                                                      fuzzy=FuzzyController(["pivot_rx"], fam=np.zeros((3, 3))))
 
 
+def test_full_body_tracking_through_muscles(full_body):
+    """All 132 joint rotations driven through their 264 muscles (relative degree 3), the 132
+    joint translations left to the passive discs and laxities, the root free, in the air: one elbow
+    starts 0.05 rad off its posture. Exact linearization decouples the outputs, so the elbow
+    error is (d/dt + ω)³-closed-form, e = e₀ (1 + ωt + ½ ω² t²) e^{−ωt}, and every other rotation
+    stays on its reference; the muscles started holding the posture (settled activation)."""
+    cm, m = full_body, full_body.model
+    tr0 = Tracking("rotations", None)
+    idx = tr0.indices(m)
+    assert len(idx) == 132 and all(m.coordinate_names[i][-2] == "r" for i in idx)
+    t = np.linspace(0, 1, 11)
+    q0 = np.zeros(m.nq)
+    w = 10.0
+    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=w, muscles=True)
+    qs = q0.copy()
+    el = m.coordinate_id("elbow_r_ry")
+    qs[el] = 0.05
+    # explicit steps resolve the passive discs (damping rates up to 2e4 1/s)
+    r = Simulator(full_body, integrator="rk4", dt=2e-5).run(0.05, q0=qs, record_every=1e-3, tracking=tr,
+                                                             activation0=0.05, environment=NONE)
+    closed = 0.05 * (1 + w * r.t + 0.5 * (w * r.t) ** 2) * np.exp(-w * r.t)
+    np.testing.assert_allclose(r.q[:, el], closed, atol=1e-9)
+    others = [i for i in idx if i != el]
+    assert np.abs(r.q[:, others]).max() < 1e-10
+    # the translations moved (passive), and the muscles did the work, within their limits
+    trans = [i for i, n in enumerate(m.coordinate_names) if n[-2] == "t" and i >= 6]
+    assert np.abs(r.q[:, trans]).max() > 1e-9
+    assert 0.0 < r.stimulation.max() < 1.0
+    assert r.control_torque.shape == (len(r.t), 132)
+
+
 def test_quiet_standing_ten_seconds(full_body):
     """The full body on the ground for 10 s: gravity, stochastic forces on every coordinate,
     spinal reflexes on, every joint tracked to the resting posture and the floating root left
