@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hbe_sym.sim import Simulator
+from hbe_sym.sim import Environment, Simulator
 
 from .conftest import best_time
 
@@ -94,4 +94,40 @@ def test_control_stack_cost(benchmark, full_body):
     fd = best_time(lambda: cm.forward_dynamics(q, q, q))
     benchmark.extra_info.update(step_with_control_us=round(ctrl * 1e6, 1), step_plain_us=round(plain * 1e6, 1),
                                 control_per_step_us=round((ctrl - plain) * 1e6, 1), forward_dynamics_us=round(fd * 1e6, 2))
+    print("\n", benchmark.extra_info)
+
+
+def test_muscle_tracking_cost(benchmark, full_body):
+    """Per simulation step: tracking all 132 joint rotations through their muscles (relative
+    degree 3: the hybrid dynamics and its forward-mode derivative per right-hand side) with
+    the translations passive, beside the torque-driven (relative degree 2) law on the same
+    outputs, one forward-dynamics evaluation, and the compiled hybrid dynamics and derivative."""
+    from hbe_sym.control import Reference, Tracking
+
+    from .conftest import best_time
+
+    cm, m = full_body, full_body.model
+    idx = Tracking("rotations", None).indices(m)
+    t = np.linspace(0, 1, 11)
+    ref = Reference(t, np.zeros((len(t), len(idx))))
+    tr3 = Tracking.critically_damped("rotations", ref, omega=10.0, muscles=True)
+    tr2 = Tracking.critically_damped("rotations", ref, omega=10.0)
+    dt = 2e-5
+    sim = Simulator(cm, integrator="rk4", dt=dt)
+    steps = 50
+    run = lambda **kw: sim.run(steps * dt, record_every=steps * dt, environment=Environment.none(), **kw)  # noqa: E731
+    benchmark.pedantic(lambda: run(tracking=tr3), rounds=3, iterations=1)
+    if benchmark.disabled:
+        return
+    r3 = min(run(tracking=tr3).info["wall_time"] for _ in range(3)) / steps
+    r2 = min(run(tracking=tr2).info["wall_time"] for _ in range(3)) / steps
+    plain = min(run().info["wall_time"] for _ in range(3)) / steps
+    q = np.zeros(m.nq)
+    free = np.array([1.0 if (n[-2] == "t" or i < 6) else 0.0 for i, n in enumerate(m.coordinate_names)])
+    fd = best_time(lambda: cm.forward_dynamics(q, q, q))
+    hd = best_time(lambda: cm.hybrid_dynamics(q, q, q, q, free))
+    hd_dot = best_time(lambda: cm.hybrid_dynamics_derivative(q, q, q, q, free, q, q, q, q))
+    benchmark.extra_info.update(step_muscle_tracking_us=round(r3 * 1e6, 1), step_torque_tracking_us=round(r2 * 1e6, 1),
+                                step_plain_us=round(plain * 1e6, 1), forward_dynamics_us=round(fd * 1e6, 2),
+                                hybrid_dynamics_us=round(hd * 1e6, 1), hybrid_dynamics_derivative_us=round(hd_dot * 1e6, 1))
     print("\n", benchmark.extra_info)
