@@ -46,14 +46,21 @@ def test_tracking_through_muscles_follows_third_order_dynamics(compiled_small):
     assert (tr.c0, tr.c1, tr.c2) == (w**3, 3 * w**2, 3 * w)
     sim = Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": 40.0, "F0_neg": 40.0})
     q0 = np.array([0.4, 0.0])
-    r = sim.run(2.0, q0=q0, environment=NONE, record_every=0.01, tracking=tr, activation0=0.2)
-    e, de = r.q - ref(r.t), r.v - ref(r.t, 1)
-    # at the start the muscles' co-contraction cancels (v = 0): the acceleration is gravity's
-    dde0 = cm.forward_dynamics(q0, np.zeros(2), np.zeros(2)) - ref(0.0, 2)
-    T = r.t[:, None]
-    closed = (e[0] + (de[0] + w * e[0]) * T + 0.5 * (dde0 + 2 * w * de[0] + w**2 * e[0]) * T**2) * np.exp(-w * T)
-    assert np.abs(e).max() > 0.1
-    np.testing.assert_allclose(e, closed, atol=1e-7)
+    T = None
+    for settle in (False, True):
+        tr.settle = settle
+        r = sim.run(2.0, q0=q0, environment=NONE, record_every=0.01, tracking=tr, activation0=0.2)
+        e, de = r.q - ref(r.t), r.v - ref(r.t, 1)
+        if settle:
+            # the muscles start at the activation that realises the reference's acceleration
+            dde0 = np.zeros(2)
+        else:
+            # the given co-contraction cancels (v = 0): the acceleration is gravity's
+            dde0 = cm.forward_dynamics(q0, np.zeros(2), np.zeros(2)) - ref(0.0, 2)
+        T = r.t[:, None]
+        closed = (e[0] + (de[0] + w * e[0]) * T + 0.5 * (dde0 + 2 * w * de[0] + w**2 * e[0]) * T**2) * np.exp(-w * T)
+        assert np.abs(e).max() > 0.1
+        np.testing.assert_allclose(e, closed, atol=1e-7)
     # the controller drove the muscles (both directions), inside their limits
     assert r.stimulation.max() < 1.0 and r.stimulation.max() > 0.05
     assert r.activation.min() >= 0.0
@@ -213,33 +220,58 @@ def test_controller_errors(compiled_small):
 
 def test_full_body_tracking_through_muscles(full_body):
     """All 132 joint rotations driven through their 264 muscles (relative degree 3), the 132
-    joint translations left to the passive discs and laxities, the root free, in the air: one elbow
-    starts 0.05 rad off its posture. Exact linearization decouples the outputs, so the elbow
-    error is (d/dt + ω)³-closed-form, e = e₀ (1 + ωt + ½ ω² t²) e^{−ωt}, and every other rotation
-    stays on its reference; the muscles started holding the posture (settled activation)."""
+    joint translations left to the passive discs and laxities, the root free, standing on the
+    ground: one elbow starts 0.05 rad off its posture. Exact linearization decouples the
+    outputs, the contacts included (through their rate along the flow), so the elbow error is
+    (d/dt + ω)³-closed-form, e = e₀ (1 + ωt + ½ ω² t²) e^{−ωt}, and every other rotation stays
+    on its reference; the muscles start holding the posture (settled activation) and the
+    passive translations start loaded (settled_on_ground(passive=True))."""
+    from hbe_sym.sim import settled_on_ground
+
     cm, m = full_body, full_body.model
-    tr0 = Tracking("rotations", None)
-    idx = tr0.indices(m)
+    q0 = settled_on_ground(cm, passive=True)
+    idx = Tracking("rotations", None).indices(m)
     assert len(idx) == 132 and all(m.coordinate_names[i][-2] == "r" for i in idx)
     t = np.linspace(0, 1, 11)
-    q0 = np.zeros(m.nq)
     w = 10.0
     tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=w, muscles=True)
     qs = q0.copy()
     el = m.coordinate_id("elbow_r_ry")
-    qs[el] = 0.05
+    qs[el] += 0.05
     # explicit steps resolve the passive discs (damping rates up to 2e4 1/s)
     r = Simulator(full_body, integrator="rk4", dt=2e-5).run(0.05, q0=qs, record_every=1e-3, tracking=tr,
-                                                             activation0=0.05, environment=NONE)
-    closed = 0.05 * (1 + w * r.t + 0.5 * (w * r.t) ** 2) * np.exp(-w * r.t)
+                                                             activation0=0.02)
+    closed = q0[el] + 0.05 * (1 + w * r.t + 0.5 * (w * r.t) ** 2) * np.exp(-w * r.t)
     np.testing.assert_allclose(r.q[:, el], closed, atol=1e-9)
     others = [i for i in idx if i != el]
-    assert np.abs(r.q[:, others]).max() < 1e-10
-    # the translations moved (passive), and the muscles did the work, within their limits
-    trans = [i for i, n in enumerate(m.coordinate_names) if n[-2] == "t" and i >= 6]
-    assert np.abs(r.q[:, trans]).max() > 1e-9
+    assert np.abs(r.q[:, others] - q0[others]).max() < 1e-9
+    # the body reacted on its contacts (the root is free), and the muscles did the work
+    assert np.abs(r.q[:, :6] - q0[:6]).max() > 1e-7
+    assert r.contact_force[:, :, 2].sum(axis=1).mean() == pytest.approx(77.7 * 9.81, rel=0.01)
     assert 0.0 < r.stimulation.max() < 1.0
     assert r.control_torque.shape == (len(r.t), 132)
+
+
+def test_settled_with_loaded_discs_is_static(full_body):
+    """settled_on_ground(passive=True): the passive translations, the contacts and gravity balance,
+    so the body with every rotation held starts and stays at rest (the rigid settle does not:
+    its unloaded discs first sag)."""
+    from hbe_sym.sim import settled_on_ground
+
+    cm, m = full_body, full_body.model
+    idx = Tracking("rotations", None).indices(m)
+    t = np.linspace(0, 1, 11)
+    out = {}
+    for passive in (False, True):
+        q0 = settled_on_ground(cm, passive=passive)
+        tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=10.0)
+        r = Simulator(cm, integrator="rk4", dt=2e-5).run(0.01, q0=q0, record_every=1e-3, tracking=tr)
+        out[passive] = np.abs(r.v).max()
+    assert out[True] < 1e-7
+    assert out[False] > 1e-3
+    # the discs carry the trunk: the lumbar discs are compressed (negative z) under the load
+    q0 = settled_on_ground(cm, passive=True)
+    assert q0[m.coordinate_id("L4_L5_tz")] < 0.0
 
 
 def test_quiet_standing_ten_seconds(full_body):

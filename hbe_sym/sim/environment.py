@@ -255,7 +255,7 @@ class Environment:
         }
 
 
-def settled_on_ground(cm, ground: ContactPlane | None = None, q=None) -> np.ndarray:
+def settled_on_ground(cm, ground: ContactPlane | None = None, q=None, passive: bool = False) -> np.ndarray:
     """A pose resting on the ground: ``q`` (default the standing pose) with the root's height and
     pitch (``<root>_tz``, ``<root>_ry``) solved so that the Hunt-Crossley contacts of the
     subject's points carry the weight with the centre of pressure under the centre of mass.
@@ -263,6 +263,13 @@ def settled_on_ground(cm, ground: ContactPlane | None = None, q=None) -> np.ndar
     Started from it, a body neither drops onto the ground nor rocks on first contact (from
     q = 0, where the soles just touch, the impact loads all points alike and the centre of
     pressure lies ahead of the centre of mass).
+
+    ``passive=True`` also lets the passive translations (discs, joint laxities) take their
+    static load: the translations of every joint and the root's height, roll and pitch are
+    solved so that, with the rotations held (by whatever holds them: torques or muscles),
+    the springs, the contacts and gravity balance on every one of those coordinates. A body
+    whose rotations are tracked through its muscles needs it: from a pose with unloaded discs
+    the body first sags into them at their kHz frequencies, faster than muscles can answer.
     """
     from scipy.optimize import fsolve
 
@@ -291,4 +298,56 @@ def settled_on_ground(cm, ground: ContactPlane | None = None, q=None) -> np.ndar
         raise EnvironmentError(f"no resting pose found: {msg}")
     q0[iz] += u[0]
     q0[iry] += u[1]
+    if passive:
+        q0 = _settle_passive(cm, ground, pts, q0)
     return q0
+
+
+def _settle_passive(cm, ground, pts, q0) -> np.ndarray:
+    """Static balance of the passive translations and the root's height, roll and pitch."""
+    from scipy.optimize import least_squares
+
+    from .simulator import Simulator
+
+    m = cm.model
+    names = m.coordinate_names
+    root = m.joint_names[0]
+    unknown = [m.coordinate_id(f"{root}_{s}") for s in ("tz", "rx", "ry")]
+    unknown += [i for i, n in enumerate(names) if n[-2] == "t" and not n.startswith(root + "_")]
+    unknown = np.array(unknown)
+    coord = Simulator._coordinate_tables(m, {})[0]
+    k_sp, L_sp = coord[unknown, 0], coord[unknown, 1]
+    trans = np.array([names[i][-2] == "t" and not names[i].startswith(root + "_") for i in unknown])
+    k, e, h = ground.stiffness, ground.exponent, ground.origin[2]
+    body = np.array([b for b, _ in pts.values()])
+    r_loc = np.array([r for _, r in pts.values()])
+    zero = np.zeros(m.nv)
+    W = m.total_mass * abs(m.gravity[2])
+
+    def spring(x):
+        # the static part of the simulator's passive translation force (templates/sim.c.j2)
+        lim = np.where(L_sp > 0, L_sp, np.inf)
+        return np.where(trans, -k_sp * x * (1.0 + (x / lim) ** 2), 0.0)
+
+    def resid(u):
+        qq = q0.copy()
+        qq[unknown] = u
+        oMi = cm.forward_kinematics(qq)
+        R, o = oMi[body, :3, :3], oMi[body, :3, 3]
+        P = np.einsum("nij,nj->ni", R, r_loc) + o
+        F = np.zeros_like(P)
+        F[:, 2] = k * np.clip(h - P[:, 2], 0.0, None) ** e
+        fext = np.zeros((m.nbody, 6))
+        fb = np.einsum("nji,nj->ni", R, F)  # body-frame force
+        np.add.at(fext, (body, slice(0, 3)), fb)
+        np.add.at(fext, (body, slice(3, 6)), np.cross(r_loc, fb))
+        # with every coordinate at rest and prescribed: tau = g(q) - sum J^T f
+        _, tau = cm.hybrid_dynamics(qq, zero, zero, zero, zero, fext)
+        return (spring(u) - tau[unknown]) / W
+
+    sol = least_squares(resid, q0[unknown], xtol=1e-14, ftol=1e-14, gtol=1e-14, x_scale="jac")
+    if not sol.success or np.abs(sol.fun).max() > 1e-6:
+        raise EnvironmentError(f"no static balance of the passive translations found: {sol.message}")
+    out = q0.copy()
+    out[unknown] = sol.x
+    return out
