@@ -274,27 +274,54 @@ def test_settled_with_loaded_discs_is_static(full_body):
     assert q0[m.coordinate_id("L4_L5_tz")] < 0.0
 
 
+def test_implicit_step_with_passive_translations_matches_explicit(full_body):
+    """Rotations tracked by generalized forces, translations passive, the root free on the
+    ground, a push on the pelvis: the implicit step at 0.25 ms (its linear solve holds the
+    tracked coordinates, as the closed loop does) against rk4 at 0.02 ms, which resolves the
+    discs explicitly."""
+    from hbe_sym.sim import settled_on_ground
+
+    cm, m = full_body, full_body.model
+    q0 = settled_on_ground(cm, passive=True)
+    idx = Tracking("rotations", None).indices(m)
+    t = np.linspace(0, 1, 11)
+    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=10.0)
+    push = {"pelvis_tx": lambda s: 60.0 if 0.05 < s < 0.15 else 0.0}
+    runs = {name: Simulator(cm, integrator=name, dt=dt).run(0.2, q0=q0, record_every=0.01, tracking=tr, tau=push)
+            for name, dt in (("implicit", 2.5e-4), ("rk4", 2e-5))}
+    dq = np.abs(runs["implicit"].q - runs["rk4"].q).max()
+    moved = np.abs(runs["rk4"].q - q0).max()
+    assert moved > 1e-3
+    assert dq < 1e-3 * moved
+    # the push is a disturbance the controller does not model: the rotations give a little
+    assert np.abs(runs["rk4"].q[:, idx] - q0[idx]).max() > 1e-5
+
+
 def test_quiet_standing_ten_seconds(full_body):
-    """The full body on the ground for 10 s: gravity, stochastic forces on every coordinate,
-    spinal reflexes on, every joint tracked to the resting posture and the floating root left
-    unactuated (no residual forces); the centre of mass stays above the support polygon."""
+    """The full body on the ground for 10 s: gravity, stochastic sway forces on the root,
+    spinal reflexes on, every joint rotation tracked to the resting posture, and nothing else
+    actuated: the floating root and the 132 translations (discs, laxities) are left to the
+    dynamics, so there are no residual forces anywhere. The centre of mass stays above the
+    support polygon."""
     from scipy.spatial import Delaunay
 
     from hbe_sym.sim import settled_on_ground
 
     cm, m = full_body, full_body.model
-    q0 = settled_on_ground(cm)
+    q0 = settled_on_ground(cm, passive=True)
+    idx = Tracking("rotations", None).indices(m)
     t = np.linspace(0, 10, 11)
-    tr = Tracking.critically_damped("joints", Reference(t, np.tile(q0[6:], (len(t), 1))), omega=30.0)
-    # sway forces on the root: 0.2 N s^1/2 along each axis, 0.05 N m s^1/2 about each (the
-    # tracked joints hold the body together only as stiffly as the error dynamics, ω = 30 rad/s)
+    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=30.0)
+    # sway forces on the root: 0.2 N s^1/2 along each axis, 0.05 N m s^1/2 about each
     noise = {f"pelvis_{s}": (0.2 if s[0] == "t" else 0.05) for s in ("tx", "ty", "tz", "rx", "ry", "rz")}
-    r = Simulator(cm, integrator="heun", dt=5e-4, noise=noise).run(
+    r = Simulator(cm, integrator="implicit", dt=2.5e-4, noise=noise).run(
         10.0, q0=q0, record_every=0.05, tracking=tr, reflexes=SpinalReflexes(), stimulation=0.02, seed=11)
     assert r.t[-1] == pytest.approx(10.0)
-    # the perturbation acted, and the root was never actuated
+    # the perturbation acted; only rotations were actuated; the discs moved under it
     assert np.abs(r.v[:, :6]).max() > 1e-4
-    assert r.control_torque.shape[1] == m.nv - 6 and r.tracked_names[0] == m.coordinate_names[6]
+    assert r.control_torque.shape[1] == 132 and all(n[-2] == "r" for n in r.tracked_names)
+    trans = [i for i, n in enumerate(m.coordinate_names) if n[-2] == "t" and i >= 6]
+    assert np.ptp(r.q[:, trans], axis=0).max() > 1e-5
     # centre of mass over the convex hull of the foot points, all the time
     points = [(m.body_id(b), np.asarray(p)) for b, p in m.subject.contact_points().values()]
     oMi = cm.forward_kinematics(r.q)
@@ -304,7 +331,7 @@ def test_quiet_standing_ten_seconds(full_body):
         assert Delaunay(feet).find_simplex(com[k, :2]) >= 0, f"centre of mass left the support at t = {r.t[k]}"
     # the ground carries the weight on average
     assert r.contact_force[:, :, 2].sum(axis=1).mean() == pytest.approx(77.7 * 9.81, rel=0.02)
-    assert np.abs(r.q[:, 6:] - q0[6:]).max() < 0.05
+    assert np.abs(r.q[:, idx] - q0[idx]).max() < 0.05
 
 
 def test_target_movements_and_the_jump_kick(full_body):

@@ -285,7 +285,7 @@ def test_energy_balance_damped_with_muscles(models, integrator, kw, tol):
 SIGMA = 0.6   # N s^1/2
 
 
-@pytest.mark.parametrize("integrator", ["euler-maruyama", "heun"])
+@pytest.mark.parametrize("integrator", ["euler-maruyama", "heun", "implicit"])
 def test_wiener_velocity_many_seeds(models, integrator):
     cm = models["slide"]
     T, n = 0.05, 400

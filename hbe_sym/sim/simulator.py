@@ -18,6 +18,9 @@ Integrators (all in ``templates/sim.c.j2``):
 ``"euler-maruyama"`` Euler-Maruyama for the stochastic forces B dW (strong order 1/2);
 ``"heun"``           stochastic Heun (strong order 1 for the additive noise used here).
 
+With ``noise``, ``"implicit"`` holds the stochastic forces over each step: a linearly implicit
+Euler-Maruyama step (strong order 1/2) for stiff bodies under noise.
+
 Muscles: two equivalent muscles per rotational coordinate, ``<coord>.pos`` (positive torque)
 and ``<coord>.neg``; their parameters come from the model's subject
 (:meth:`Subject.coordinate_arrays`), or from ``passive=`` / ``muscles=`` arrays.
@@ -39,7 +42,7 @@ from .result import Result
 __all__ = ["Simulator", "SimulationError", "DCMotor", "INTEGRATORS"]
 
 INTEGRATORS = {"rk4": 0, "dopri5": 1, "symplectic": 2, "euler-maruyama": 3, "heun": 4, "euler": 5, "implicit": 6}
-_STOCHASTIC = ("euler-maruyama", "heun")
+_STOCHASTIC = ("euler-maruyama", "heun", "implicit")
 _STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the step size fell below h_min", 3: "max_steps was reached",
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
@@ -123,7 +126,7 @@ class Simulator:
     noise : the diagonal of B in the stochastic forces B(t) dW on the momenta (N s^½ per
         coordinate): a scalar, an (nv,) array, a ``(t, values (T, nv))`` table, a callable
         f(t) -> (nv,) (sampled every ``record_every``), or {coordinate: value | callable};
-        only the stochastic integrators use it. (B depends on time, not on the state: the
+        only the stochastic integrators (and ``implicit``) use it. (B depends on time, not on the state: the
         noise is additive, for which Heun's scheme has strong order 1.)
     passive : dict of per-coordinate arrays overriding the subject's (keys of
         ``Subject.coordinate_arrays``).  motors : list of :class:`DCMotor`.
