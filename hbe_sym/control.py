@@ -190,12 +190,56 @@ class Tracking:
     #: V = xᵀ P x + θ̃ᵀ θ̃ / Γ is non-increasing and e → 0 (Craig, Hsu & Sastry 1987; the
     #: adaptive Lie-derivative controller of Sastry & Isidori 1989). Relative degree 2 only.
     adaptation: float | None = None
+    #: adapt the inertia of these bodies instead of a disturbance: each body's ten linear
+    #: parameters (m, h = m c, I_O) are its model's scaled by an estimate s (a payload of
+    #: unknown mass and known shape; physically consistent for every s > 0), with the adaptive
+    #: computed-torque law s′ = −Γ π₀ᵀ Y(q, q̇, q̈)ᵀ M̂⁻¹ (p₁₂ e + p₂₂ e′), e = q − y_R, Y the
+    #: RNEA's regressor (Craig, Hsu & Sastry 1987), projected so that s ≥ ``adapt_min``. Then
+    #: V = Σ xᵀ P x + |s̃|² / Γ never increases. Needs every coordinate tracked by generalized
+    #: forces (``"all"``) and an ``adaptation`` gain Γ; the estimates start at 1 (the model).
+    adapt_bodies: Sequence[str] | None = None
+    adapt_min: float = 0.05
+    #: the controller's model of the body (what its law believes): a parameter vector in
+    #: ``Model.param_vector`` layout, a Model or a CompiledModel of the same topology; None: the
+    #: simulated body's own parameters (a perfect model)
+    model: Any = None
     muscles: bool = False
     force_gains: tuple | None = None
     #: with muscles: start the muscle-driven outputs' muscles at the activation that realises
     #: the reference acceleration at t = 0 (a body holding its posture), on top of the run's
     #: ``activation0``; False keeps ``activation0`` as given
     settle: bool = True
+
+    def controller_params(self, model, default: np.ndarray) -> np.ndarray:
+        """The parameter vector of the controller's model."""
+        if self.model is None:
+            return np.asarray(default, float)
+        src = self.model
+        if hasattr(src, "params") and hasattr(src, "model"):  # a CompiledModel
+            if src.model.topology_key() != model.topology_key():
+                raise ValueError("tracking model: its topology differs from the simulated body's")
+            return np.asarray(src.params, float)
+        if hasattr(src, "param_vector"):
+            if src.topology_key() != model.topology_key():
+                raise ValueError("tracking model: its topology differs from the simulated body's")
+            return np.asarray(src.param_vector(), float)
+        arr = np.asarray(src, float)
+        if arr.shape != (model.nparam,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"tracking model: a parameter vector needs {model.nparam} finite entries")
+        return arr
+
+    def adapted_parameters(self, model) -> tuple:
+        """(offsets of the adapted bodies' blocks in the parameter vector, estimate names)."""
+        if not self.adapt_bodies:
+            return np.zeros(0, int), ()
+        idx = []
+        for b in self.adapt_bodies:
+            if b not in model.body_names:
+                raise ValueError(f"adapt_bodies: no body {b!r}")
+            idx.append(19 * model.body_names.index(b))
+        if not self.adapt_min > 0:
+            raise ValueError("adapt_min must be positive")
+        return np.array(idx, int), tuple(f"{b}.scale" for b in self.adapt_bodies)
 
     @classmethod
     def critically_damped(cls, coordinates, reference, omega: float, muscles: bool = False, **kw) -> "Tracking":
@@ -283,6 +327,12 @@ class Tracking:
             gains = dict(c0=float(self.c0), c1=float(self.c1), k0=0.0, k1=0.0, k2=0.0)
         if self.adaptation is not None and not self.adaptation > 0:
             raise ValueError("the adaptation gain must be positive")
+        if self.adapt_bodies:
+            if self.adaptation is None:
+                raise ValueError("adapt_bodies needs an adaptation gain")
+            if self.muscles or len(idx) != model.nv:
+                raise ValueError('adapting inertial parameters needs every coordinate tracked by generalized '
+                                 'forces (coordinates="all", muscles=False)')
         step = self.grid_dt or min(record_every, 1e-3)
         grid = np.arange(0.0, duration + step, step)
         tab = np.concatenate([grid, self.reference.tables(grid).ravel()])

@@ -402,3 +402,47 @@ def test_adaptive_tracking_rejects_an_unmodelled_load(compiled_small):
     assert V[-1] < 0.5 * V[0]
     with pytest.raises(ValueError, match="adaptation gain"):
         run(Tracking("all", ref, adaptation=-1.0))
+
+
+def test_adaptive_inertia_of_an_unknown_payload(compiled_small):
+    """The controller's model has link 2 at its nominal inertia; the simulated body carries a
+    payload that triples it. The rigid law keeps a large error; adapting link 2's inertia
+    scale (its ten linear parameters m, h, I_O scaled together, Y regressor by reverse mode)
+    drives the error to zero and the estimate to the true 3, and V = Σ xᵀPx + s̃²/Γ never
+    increases."""
+    cm = compiled_small["double_pendulum"]
+    m = cm.model
+    scale = np.array([1.0, 3.0])
+    heavy = cm.with_subject(m.replace(body_mass=m.body_mass * scale, body_inertia=m.body_inertia * scale[:, None, None]))
+    t = np.linspace(0, 20, 401)
+    ref = Reference(t, np.column_stack([0.5 * np.sin(1.3 * t), 0.4 * np.cos(0.9 * t) + 0.2 * np.sin(2.1 * t)]))
+    sim = Simulator(heavy, integrator="rk4", dt=1e-3)
+    run = lambda tr: sim.run(20.0, q0=np.array([0.0, 0.4]), environment=NONE, record_every=0.01, tracking=tr)  # noqa: E731
+    rigid = run(Tracking.critically_damped("all", ref, omega=5.0, model=cm))
+    gamma = 50.0
+    tr = Tracking.critically_damped("all", ref, omega=5.0, model=cm, adaptation=gamma, adapt_bodies=["link2"])
+    adapt = run(tr)
+    late = rigid.t > 15.0
+    assert np.abs(rigid.q[late] - ref(rigid.t[late])).max() > 0.3
+    assert np.abs(adapt.q[late] - ref(adapt.t[late])).max() < 1e-5
+    assert adapt.info["adaptive_names"] == ["link2.scale"]
+    assert adapt.adaptive_estimate[0, 0] == 1.0
+    assert adapt.adaptive_estimate[-1, 0] == pytest.approx(3.0, rel=1e-4)
+    c0, c1 = tr.c0, tr.c1
+    p12 = 1 / (2 * c0)
+    p22 = (p12 + 0.5) / c1
+    p11 = c0 * p22 + c1 * p12
+    e, de = adapt.q - ref(adapt.t), adapt.v - ref(adapt.t, 1)
+    V = (p11 * e**2 + 2 * p12 * e * de + p22 * de**2).sum(axis=1) + (adapt.adaptive_estimate[:, 0] - 3.0) ** 2 / gamma
+    assert np.all(np.diff(V) <= 1e-9 * V[0])
+    assert V[-1] < 1e-6 * V[0]
+    # a perfect model started on the reference makes no error, so nothing adapts
+    same = Simulator(cm, integrator="rk4", dt=1e-3).run(2.0, q0=ref(0.0), v0=ref(0.0, 1), environment=NONE,
+                                                         record_every=0.01, tracking=tr)
+    assert np.abs(same.adaptive_estimate[:, 0] - 1.0).max() < 1e-9
+    with pytest.raises(ValueError, match="adaptation gain"):
+        run(Tracking("all", ref, model=cm, adapt_bodies=["link2"]))
+    with pytest.raises(ValueError, match="no body"):
+        run(Tracking("all", ref, model=cm, adaptation=1.0, adapt_bodies=["hand"]))
+    with pytest.raises(ValueError, match="every coordinate"):
+        run(Tracking(["j1_rx"], Reference(t, 0 * t), model=cm, adaptation=1.0, adapt_bodies=["link2"]))

@@ -40,7 +40,7 @@ __all__ = ["BuildError", "Library", "build_library", "cache_dir", "build_key", "
            "DEFAULT_FLAGS"]
 
 #: bump when the emitted code changes for the same topology
-CODEGEN_VERSION = "20"
+CODEGEN_VERSION = "21"
 
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
 if not TEMPLATES.is_dir():  # installed (non-editable): templates ship inside the package

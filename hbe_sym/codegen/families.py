@@ -176,6 +176,7 @@ def build_families(model, prefix: str) -> list:
     for r, o, vo, w in states:
         flat_states += [x for row in r for x in row] + list(o) + list(vo) + list(w)
     tau_ext, wrenches = derive.rnea(model, ql, vl, ul, pl, bk=bk, f_ext=fe, return_wrench=True)
+    wsym = ca.SX.sym("w", model.nv)
     fam.append(Family("sim", [
         ("fd_ext", ca.Function(f"{prefix}_fd_ext", [q, v, u, fext, p], [dense(a_ext)]),
          ["q", "v", "tau", "fext", "p"], ["a"]),
@@ -188,6 +189,12 @@ def build_families(model, prefix: str) -> list:
         ("joint_wrench", ca.Function(f"{prefix}_joint_wrench", [q, v, u, fext, p],
                                      [dense([x for w in wrenches for x in w])]),
          ["q", "v", "a", "fext", "p"], ["wrench"]),
+        # the inertial-parameter regressor's transpose applied to w, Y(q, v, a)ᵀ w =
+        # ∂(wᵀ τ)/∂p by reverse mode (the RNEA is linear in each body's m, h, I_O): the update
+        # law of adaptive computed torque
+        ("id_vjp_p", ca.Function(f"{prefix}_id_vjp_p", [q, v, u, fext, p, wsym],
+                                 [ca.densify(ca.jtimes(dense(tau_ext), p, wsym, True))]),
+         ["q", "v", "a", "fext", "p", "w"], ["Ytw"]),
     ]))
     # hybrid dynamics: prescribed accelerations on some coordinates, given forces on the rest
     # (a runtime 0/1 mask "free"), and its derivative along a tangent (forward mode): what the

@@ -47,7 +47,7 @@ _STATUS = {1: "the state became non-finite (or diverged past 1e100)", 2: "the st
            4: "the symplectic step's fixed-point iteration did not converge"}
 CFG = ("integrator h duration record_every rtol atol hmin hmax seed nstim_t ntau_t npt nplane npair nbelt "
        "nframe nframe_t nmot nu_t max_steps noise nmus nrec rom_k rom_w ecc_n fp_tol fp_maxit "
-       "ntrack nref_t c0 c1 k0 reflex nhist nfuzzy fuzzy_ngrid adapt k1 k2 settle").split()
+       "ntrack nref_t c0 c1 k0 reflex nhist nfuzzy fuzzy_ngrid adapt k1 k2 settle nadapt_p adapt_min").split()
 
 
 class SimulationError(RuntimeError):
@@ -316,12 +316,16 @@ class Simulator:
                    fp_tol=self.fixed_point_tol, fp_maxit=float(self.fixed_point_maxit))
         # controllers
         track, ref_tab, nref_t, ntrack = np.zeros((0, 2)), np.zeros(1), 0, 0
+        p_ctrl, adapt_idx, adapt_names = cm.params, np.zeros(0, int), ()
         if tracking is not None:
             track, ref_tab, nref_t, gains = tracking.pack(m, duration, record_every, self._mus)
             ntrack = len(track)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
             cfg.update(adapt=float(tracking.adaptation or 0.0), settle=float(bool(tracking.settle)), **gains)
+            p_ctrl = tracking.controller_params(m, cm.params)
+            adapt_idx, adapt_names = tracking.adapted_parameters(m)
+            cfg.update(nadapt_p=float(len(adapt_idx)), adapt_min=float(tracking.adapt_min))
         track_idx = track[:ntrack, 0] if ntrack else np.zeros(1)
         rfx, nhist = np.zeros(1), 0
         if reflexes is not None:
@@ -336,18 +340,25 @@ class Simulator:
             cfg.update(fuzzy_ngrid=float(fuzzy.ngrid))
         cfg.update(ntrack=ntrack, nref_t=nref_t, reflex=float(reflexes is not None), nhist=nhist, nfuzzy=nfz)
         cfg_arr = np.array([cfg[k] for k in CFG], float)
-        nadapt = ntrack if (tracking is not None and tracking.adaptation) else 0
-        self._adapt_names = tuple(m.coordinate_names[int(i)] for i in track_idx[:nadapt])
-        y0 = np.concatenate([q0, v0, a0, i0, np.zeros(nadapt), [0.0]])
+        if len(adapt_idx):
+            # the adapted bodies' inertia scales, from the controller's model (1)
+            nadapt, theta0 = len(adapt_idx), np.ones(len(adapt_idx))
+            self._adapt_names = adapt_names
+        else:
+            nadapt = ntrack if (tracking is not None and tracking.adaptation) else 0
+            theta0 = np.zeros(nadapt)
+            self._adapt_names = tuple(m.coordinate_names[int(i)] for i in track_idx[:nadapt])
+        y0 = np.concatenate([q0, v0, a0, i0, theta0, [0.0]])
         flat = lambda x: np.ascontiguousarray(np.asarray(x, float).ravel() if np.size(x) else np.zeros(1))  # noqa: E731
         args = [cfg_arr, cm.params, y0, self._coord, self._mus, stim, tau_tab, env["pts"], env["planes"],
-                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab, track, ref_tab, rfx, fz]
+                env["pairs"], env["belts"], env["frames"], noise_tab, self._mot, u_tab, track, ref_tab, rfx, fz,
+                p_ctrl, adapt_idx.astype(float)]
         args = [flat(a) for a in args]
         nb = m.nbody
         outs = [np.zeros(nrec), np.zeros((nrec, nq)), np.zeros((nrec, nv)), np.zeros((nrec, max(nmus, 1))),
                 np.zeros((nrec, nb, 6)), np.zeros((nrec, max(npt, 1), 3)), np.zeros(nrec), np.zeros(nrec),
                 np.zeros((nrec, max(nmot, 1))), np.zeros(8), np.zeros((nrec, max(ntrack, 1))),
-                np.zeros((nrec, max(nfz, 1))), np.zeros((nrec, max(nmus, 1))), np.zeros((nrec, max(ntrack, 1)))]
+                np.zeros((nrec, max(nfz, 1))), np.zeros((nrec, max(nmus, 1))), np.zeros((nrec, max(nadapt, 1)))]
         sz_w, sz_iw = ctypes.c_longlong(0), ctypes.c_longlong(0)
         if self._work(cfg_arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(sz_w), ctypes.byref(sz_iw)):
             raise RuntimeError("sim_work failed")
@@ -370,7 +381,8 @@ class Simulator:
                      joint_names=m.joint_names, muscle_names=self.muscle_names, point_names=env["point_names"],
                      info={"integrator": self.integrator, "steps": int(st[3]), "rejected": int(st[4]),
                            "seed": int(seed), "wall_time": wall, "status": int(st[0]), "t_end": float(st[1]),
-                           "dt": self.dt, "last_step": float(st[6])})
+                           "dt": self.dt, "last_step": float(st[6]),
+                           "adaptive_names": list(self._adapt_names)})
         status = int(st[0])
         if status != 0:
             idx = int(st[2])
