@@ -335,22 +335,27 @@ def test_quiet_standing_ten_seconds(full_body):
 
 
 def test_target_movements_and_the_jump_kick(full_body):
-    """The shipped movements load; the jump-kick is tracked (efficiency ≥ 90 %) contact-
-    consistently (no residual root forces) and leaves the ground; with the root tracked too,
-    the residual root effort is reported."""
+    """The shipped movements load. The jump-kick is tracked contact-consistently (the root and
+    the 132 passive translations unactuated: no residual forces) by a controller whose model
+    is the 77.7 kg default subject while the body is an 85 kg subject, with spinal reflexes on;
+    efficiency ≥ 90 % (the model error makes it less than 100 %), and the body leaves the
+    ground. With the root tracked too and no ground, the residual root effort is reported."""
+    from hbe_sym.body.subject import Subject
     from hbe_sym.control import load_motion, motion_names, tracking_efficiency
     from hbe_sym.sim import settled_on_ground
 
     assert {"step", "squat", "jump_kick"} <= set(motion_names())
     cm, m = full_body, full_body.model
-    q0 = settled_on_ground(cm)
-    ref, sel = load_motion("jump_kick", m, q0=q0)
-    assert ref.m == m.nq - 6
-    r = Simulator(cm, integrator="rk4", dt=2.5e-4).run(1.0, q0=q0, record_every=1e-3,
-                                                       tracking=Tracking.critically_damped(sel, ref, omega=30.0))
+    body = cm.with_subject(Subject(mass=85.0))
+    q0 = settled_on_ground(body, passive=True)
+    ref, sel = load_motion("jump_kick", m, q0=q0, coordinates="rotations")
+    assert ref.m == 132
+    tr = Tracking.critically_damped(sel, ref, omega=30.0, model=cm)
+    r = Simulator(body, integrator="implicit", dt=1e-4).run(1.2, q0=q0, record_every=1e-3, tracking=tr,
+                                                            reflexes=SpinalReflexes())
     eff = tracking_efficiency(r, ref)
-    print(f"jump-kick tracking efficiency {eff:.2f} %")
-    assert eff >= 90.0
+    print(f"jump-kick tracking efficiency {eff:.2f} % (85 kg body, 77.7 kg model)")
+    assert 90.0 <= eff < 99.9
     flight = r.contact_force[:, :, 2].sum(axis=1) == 0.0
     assert flight.any() and r.q[:, m.coordinate_id("pelvis_tz")].max() > q0[2] + 0.05
     # the right hip reached the kick
@@ -358,6 +363,7 @@ def test_target_movements_and_the_jump_kick(full_body):
     # tracking every coordinate without a ground, the root held still: the residual root force
     # holds the body up; over the whole movement (which ends at rest where it began) its mean is
     # the weight (impulse = change of momentum = 0)
+    q0 = settled_on_ground(cm)
     ref_all, _ = load_motion("jump_kick", m, q0=q0, coordinates="all")
     ra = Simulator(cm, integrator="rk4", dt=2.5e-4).run(2.0, q0=q0, record_every=1e-3, environment=NONE,
                                                         tracking=Tracking.critically_damped("all", ref_all, omega=30.0))
