@@ -446,21 +446,47 @@ def motion_names() -> list:
     return sorted(p.stem for p in MOTIONS_DIR.glob("*.toml"))
 
 
-def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int = 200) -> tuple:
+def keyframe_path(times, frames, t) -> np.ndarray:
+    """Keyframes (K,), (K, n) joined by quintic Hermite segments: at each key the rate of the
+    shape-preserving PCHIP interpolant (Fritsch & Carlson 1980: no overshoot between keys) and
+    zero acceleration, at rest at both ends. C² in time; the reference built from its samples
+    smooths the jerk. Returns the path at times ``t``, (len(t), n)."""
+    from scipy.interpolate import PchipInterpolator
+
+    times, frames, t = np.asarray(times, float), np.asarray(frames, float), np.asarray(t, float)
+    rate = PchipInterpolator(times, frames).derivative()(times)
+    rate[0] = rate[-1] = 0.0
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    h = (times[k + 1] - times[k])[:, None]
+    s = np.clip((t - times[k])[:, None] / h, 0.0, 1.0)
+    # the quintic Hermite basis with zero end accelerations
+    h0 = 1 - 10 * s**3 + 15 * s**4 - 6 * s**5
+    h1 = s - 6 * s**3 + 8 * s**4 - 3 * s**5
+    h4 = -4 * s**3 + 7 * s**4 - 3 * s**5
+    h5 = 10 * s**3 - 15 * s**4 + 6 * s**5
+    return h0 * frames[k] + h1 * h * rate[k] + h4 * h * rate[k + 1] + h5 * frames[k + 1]
+
+
+def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int = 200,
+                check_range: bool = True) -> tuple:
     """A target movement as ``(Reference, coordinate selection)`` for :class:`Tracking`.
 
     ``name`` is a shipped movement (:func:`motion_names`) or a path to a keyframe TOML file
     (``[[key]]`` tables with ``t`` and a ``[key.q]`` table of coordinate values; unnamed
-    coordinates keep their value in ``q0``). The keyframes are joined by a quintic spline at
-    rest at both ends (zero rate and acceleration; not at every key), so the reference has
-    continuous derivatives up to the fourth, as tracking through the muscles needs.
+    coordinates keep their value in ``q0``). The keyframes are joined by :func:`keyframe_path`
+    (quintic Hermite segments with shape-preserving rates: no overshoot past the keys), sampled
+    at ``samples_per_s``, and the samples make a :class:`Reference` (a quintic spline, so y_R‴
+    is continuous, as tracking through the muscles needs).
 
     ``coordinates``: any coordinate set of :class:`Tracking` (``"joints"``, ``"all"``,
     ``"rotations"``, ``"root+rotations"``, or a list of names).
+
+    ``check_range``: when the model has a subject, the movement (keyframes and the spline
+    between them) must stay inside the subject's ranges of motion; a ValueError names the
+    first coordinate that leaves it, when and by how much (a motion past a range fights the
+    range-of-motion barrier, which muscles cannot overcome).
     """
     from pathlib import Path
-
-    from scipy.interpolate import make_interp_spline
 
     from .body.tomlio import read_toml
 
@@ -486,12 +512,21 @@ def load_motion(name, model, q0=None, coordinates="joints", samples_per_s: int =
     times = np.array(times)
     if np.any(np.diff(times) <= 0):
         raise ValueError(f"{path}: key times must increase")
-    zero = np.zeros(model.nq)
-    rest = [(1, zero), (2, zero)]
-    spline = make_interp_spline(times, np.array(frames), k=5, bc_type=(rest, rest))
     grid = np.linspace(times[0], times[-1], max(6, int((times[-1] - times[0]) * samples_per_s) + 1))
+    samples = keyframe_path(times, np.array(frames), grid)
+    subj = getattr(model, "subject", None)
+    if check_range and subj is not None and hasattr(subj, "coordinate_arrays"):
+        arr = subj.coordinate_arrays(model)
+        lo, hi = np.asarray(arr["range_min"], float), np.asarray(arr["range_max"], float)
+        over = np.where(np.isfinite(hi), samples - hi, 0.0)
+        under = np.where(np.isfinite(lo), lo - samples, 0.0)
+        excess = np.maximum(over, under)
+        if excess.max() > 1e-9:
+            k, i = np.unravel_index(np.argmax(excess), excess.shape)
+            raise ValueError(f"{path}: {model.coordinate_names[i]} = {samples[k, i]:.3f} rad at t = {grid[k]:.3f} s "
+                             f"leaves its range of motion [{lo[i]:.3f}, {hi[i]:.3f}] by {excess[k, i]:.3f} rad")
     sel = Tracking(coordinates, None).indices(model)
-    return Reference(grid, spline(grid)[:, sel], at_rest=True), coordinates
+    return Reference(grid, samples[:, sel], at_rest=True), coordinates
 
 
 def tracking_efficiency(result, reference: Reference, coordinates=None) -> float:

@@ -377,6 +377,22 @@ def test_target_movements_and_the_jump_kick(full_body):
         load_motion("moonwalk", m)
 
 
+def test_motions_stay_inside_the_ranges_of_motion(full_body, tmp_path):
+    """Every shipped movement stays inside the subject's ranges of motion (keyframes and spline),
+    and a movement that leaves one is refused with the coordinate, time and excess named."""
+    from hbe_sym.control import load_motion, motion_names
+
+    m = full_body.model
+    for name in motion_names():
+        load_motion(name, m)
+    bad = tmp_path / "lean.toml"
+    bad.write_text("[[key]]\nt = 0.0\n[key.q]\n[[key]]\nt = 1.0\n[key.q]\nL5_S1_ry = 0.3\n")
+    with pytest.raises(ValueError, match=r"L5_S1_ry = 0.300 rad at t = 1.000 s leaves its range of motion"):
+        load_motion(bad, m)
+    ref, _ = load_motion(bad, m, check_range=False)
+    assert ref(1.0).max() == pytest.approx(0.3)
+
+
 def test_adaptive_tracking_rejects_an_unmodelled_load(compiled_small):
     """A constant push d (the run's prescribed tau, unknown to the controller): the rigid law
     keeps a steady error, the adaptive form estimates d and the error vanishes; its Lyapunov
