@@ -4,9 +4,12 @@ and run inside the compiled simulator.
 * :class:`SpinalReflexes` — the autogenetic motor servo (Houk 1979): per muscle a stretch reflex
   (positive length and velocity feedback above a gamma-set threshold), a Golgi tendon reflex
   (negative force feedback), each through a neural transmission delay.
-* :class:`Tracking` — the cerebellar Lie-derivative controller of relative degree 2 for
-  coordinate outputs: u = (L_g L_f h)⁻¹ (y_R″ − L_f² h + c₁(y_R′ − L_f h) + c₀(y_R − h)), so the
-  error obeys e″ + c₁ e′ + c₀ e = 0.
+* :class:`Tracking` — the cerebellar Lie-derivative controller for coordinate outputs, through
+  compiled hybrid dynamics (O(n) for any outputs): relative degree 2 with generalized forces,
+  u = (L_g L_f h)⁻¹ (y_R″ − L_f² h + c₁(y_R′ − L_f h) + c₀(y_R − h)), so e″ + c₁ e′ + c₀ e = 0;
+  or relative degree 3 through the muscles' stimulation (``muscles=True``), with L_f³ h and
+  L_g L_f² h from the forward-mode derivative of the hybrid dynamics, so
+  e‴ + c₂ e″ + c₁ e′ + c₀ e = 0; adaptive forms for a constant disturbance or a payload's inertia.
 * :class:`FuzzyController` — the cortical fuzzy-topological controller: angle and rate rectified
   to the unit square, 9 Gaussian membership functions per universe (σ = D/9), a weighted FAM
   matrix, Mamdani min/max inference and centre-of-gravity defuzzification.
@@ -249,10 +252,6 @@ class Tracking:
             return cls(coordinates, reference, c0=omega**3, c1=3 * omega**2, c2=3 * omega, muscles=True,
                        force_gains=(omega**2, 2 * omega), **kw)
         return cls(coordinates, reference, c0=omega**2, c1=2 * omega, **kw)
-
-    @property
-    def underactuated_root(self) -> bool:
-        return isinstance(self.coordinates, str) and self.coordinates in ("joints", "rotations")
 
     @staticmethod
     def _floating_root(model) -> bool:
