@@ -332,6 +332,22 @@ def _mat6_apply(M: list, x: list) -> list:
     return [sum((M[r][c] * x[c] for c in range(6)), 0.0) for r in range(6)]
 
 
+def _articulated_for_parent(Ia: list, U: list, fac: tuple, u: list, c: list, p: list) -> tuple:
+    """What a joint passes to its parent (Featherstone 2008, Table 7.1), with one LDLᵀ
+    factorization ``fac`` of D = Sᵀ I^A S: I^a = I^A − U D⁻¹ Uᵀ and p^a = p^A + I^a c + U D⁻¹ u,
+    with U the columns I^A S (6-lists), u = τ − Sᵀ p^A and c the bias acceleration."""
+    k = len(U)
+    Dinv_Ut = [ldl_solve(fac, [U[s][r] for s in range(k)]) for r in range(6)]  # D⁻¹ Uᵀ e_r
+    Iaa = [[0.0] * 6 for _ in range(6)]
+    for r in range(6):
+        for col in range(r, 6):
+            Iaa[r][col] = Ia[r][col] - sum((U[s][r] * Dinv_Ut[col][s] for s in range(k)), 0.0)
+            Iaa[col][r] = Iaa[r][col]
+    Dinv_u = ldl_solve(fac, u)
+    pa = sp.add(sp.add(p, _mat6_apply(Iaa, c)), [sum((U[s][r] * Dinv_u[s] for s in range(k)), 0.0) for r in range(6)])
+    return Iaa, pa
+
+
 def _rigid_inverse_apply(inertia_com: tuple, w: list) -> list:
     """I⁻¹ w for a rigid body given as (m, c, I_c): the acceleration that a wrench produces.
 
@@ -426,16 +442,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
         fac = ldl(D) if k > 0 else None
         U[i], Dsolve[i], u[i] = Ui, fac, ui
         if par >= 0 and k > 0:
-            # I^a = I^A - U D^-1 U^T ; p^a = p^A + I^a c + U D^-1 u  (one factorization of D)
-            Dinv_Ut = [ldl_solve(fac, [Ui[s][r] for s in range(k)]) for r in range(6)]  # D^-1 U^T e_r
-            Iaa = [[0.0] * 6 for _ in range(6)]
-            for r in range(6):
-                for c in range(r, 6):
-                    Iaa[r][c] = Ia[r][c] - sum((Ui[s][r] * Dinv_Ut[c][s] for s in range(k)), 0.0)
-                    Iaa[c][r] = Iaa[r][c]
-            Dinv_u = ldl_solve(fac, ui)
-            pa = sp.add(sp.add(pA[i], _mat6_apply(Iaa, cbias[i])),
-                        [sum((Ui[s][r] * Dinv_u[s] for s in range(k)), 0.0) for r in range(6)])
+            Iaa, pa = _articulated_for_parent(Ia, Ui, fac, ui, cbias[i], pA[i])
         elif par >= 0:
             Iaa = Ia
             pa = sp.add(pA[i], _mat6_apply(Ia, cbias[i]))
@@ -545,16 +552,7 @@ def hybrid_dynamics(model, q, v, a, tau, free, params=None, bk=None, gravity: bo
         if par < 0:
             continue
         if k > 0:
-            # I^a = I^A − U D⁻¹ Uᵀ, p^a = p^A + I^a c + U D⁻¹ u
-            Dinv_Ut = [ldl_solve(fac[i], [U[s][r] for s in range(k)]) for r in range(6)]
-            Iaa = [[0.0] * 6 for _ in range(6)]
-            for r in range(6):
-                for c in range(r, 6):
-                    Iaa[r][c] = Ia[r][c] - sum((U[s][r] * Dinv_Ut[c][s] for s in range(k)), 0.0)
-                    Iaa[c][r] = Iaa[r][c]
-            Dinv_u = ldl_solve(fac[i], ui)
-            pa = sp.add(sp.add(pA[i], _mat6_apply(Iaa, cbias[i])),
-                        [sum((U[s][r] * Dinv_u[s] for s in range(k)), 0.0) for r in range(6)])
+            Iaa, pa = _articulated_for_parent(Ia, U, fac[i], ui, cbias[i], pA[i])
         else:
             Iaa = Ia
             pa = sp.add(pA[i], _mat6_apply(Ia, cbias[i]))

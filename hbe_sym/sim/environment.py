@@ -282,15 +282,13 @@ def settled_on_ground(cm, ground: ContactPlane | None = None, q=None, passive: b
     iz, iry = m.coordinate_id(f"{root}_tz"), m.coordinate_id(f"{root}_ry")
     q0 = cm.standing_pose() if q is None else np.asarray(q, float).copy()
     W = m.total_mass * abs(m.gravity[2])
-    k, e, h = ground.stiffness, ground.exponent, ground.origin[2]
+    k, e = ground.stiffness, ground.exponent
 
     def resid(u):
         qq = q0.copy()
         qq[iz] += u[0]
         qq[iry] += u[1]
-        oMi = cm.forward_kinematics(qq)
-        P = np.array([oMi[b][:3, :3] @ r + oMi[b][:3, 3] for b, r in pts.values()])
-        F = k * np.clip(h - P[:, 2], 0.0, None) ** e
+        P, F = _static_contacts(cm, ground, pts, qq)
         return [F.sum() / W - 1.0, (F * (P[:, 0] - cm.com(qq)[0])).sum() / W]
 
     u, _, ok, msg = fsolve(resid, [-(W / (len(pts) * k)) ** (1 / e), 0.0], full_output=True)
@@ -301,6 +299,14 @@ def settled_on_ground(cm, ground: ContactPlane | None = None, q=None, passive: b
     if passive:
         q0 = _settle_passive(cm, ground, pts, q0)
     return q0
+
+
+def _static_contacts(cm, ground, pts, q) -> tuple:
+    """World positions (n, 3) of the contact points and their static normal forces (n,) on a
+    horizontal ground: the Hunt-Crossley spring k d^e at rest."""
+    oMi = cm.forward_kinematics(q)
+    P = np.array([oMi[b][:3, :3] @ r + oMi[b][:3, 3] for b, r in pts.values()])
+    return P, ground.stiffness * np.clip(ground.origin[2] - P[:, 2], 0.0, None) ** ground.exponent
 
 
 def _settle_passive(cm, ground, pts, q0) -> np.ndarray:
@@ -318,7 +324,6 @@ def _settle_passive(cm, ground, pts, q0) -> np.ndarray:
     coord = Simulator._coordinate_tables(m, {})[0]
     k_sp, L_sp = coord[unknown, 0], coord[unknown, 1]
     trans = np.array([names[i][-2] == "t" and not names[i].startswith(root + "_") for i in unknown])
-    k, e, h = ground.stiffness, ground.exponent, ground.origin[2]
     body = np.array([b for b, _ in pts.values()])
     r_loc = np.array([r for _, r in pts.values()])
     zero = np.zeros(m.nv)
@@ -332,11 +337,10 @@ def _settle_passive(cm, ground, pts, q0) -> np.ndarray:
     def resid(u):
         qq = q0.copy()
         qq[unknown] = u
-        oMi = cm.forward_kinematics(qq)
-        R, o = oMi[body, :3, :3], oMi[body, :3, 3]
-        P = np.einsum("nij,nj->ni", R, r_loc) + o
+        P, Fz = _static_contacts(cm, ground, pts, qq)
+        R = cm.forward_kinematics(qq)[body, :3, :3]
         F = np.zeros_like(P)
-        F[:, 2] = k * np.clip(h - P[:, 2], 0.0, None) ** e
+        F[:, 2] = Fz
         fext = np.zeros((m.nbody, 6))
         fb = np.einsum("nji,nj->ni", R, F)  # body-frame force
         np.add.at(fext, (body, slice(0, 3)), fb)
