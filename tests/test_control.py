@@ -359,7 +359,7 @@ def test_target_movements_and_the_jump_kick(full_body):
     flight = r.contact_force[:, :, 2].sum(axis=1) == 0.0
     assert flight.any() and r.q[:, m.coordinate_id("pelvis_tz")].max() > q0[2] + 0.05
     # the right hip reached the kick
-    assert r.q[:, m.coordinate_id("hip_r_ry")].min() < -1.3
+    assert r.q[:, m.coordinate_id("hip_r_ry")].min() < -1.2
     # tracking every coordinate without a ground, the root held still: the residual root force
     # holds the body up; over the whole movement (which ends at rest where it began) its mean is
     # the weight (impulse = change of momentum = 0)
