@@ -161,13 +161,8 @@ def rnea(model, q, v, a, params=None, bk=None, gravity: bool = True, f_ext=None,
     # forward pass: velocities, accelerations, body wrenches
     for i, jd in enumerate(js):
         par = int(model.body_parent[i])
-        if par < 0:
-            vp = [0.0] * 6
-            ap = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
-            ap = sp.motion_to_child(jd.R, jd.p, ap)
-        else:
-            vp = sp.motion_to_child(jd.R, jd.p, vel[par])
-            ap = sp.motion_to_child(jd.R, jd.p, acc[par])
+        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
+        ap = _incoming_acceleration(jd, par, acc, g, gravity)
         vi = sp.add(vp, jd.vJ)
         qa = model.joint_q(i, a)
         sa = [0.0] * 6
@@ -332,6 +327,35 @@ def _mat6_apply(M: list, x: list) -> list:
     return [sum((M[r][c] * x[c] for c in range(6)), 0.0) for r in range(6)]
 
 
+def _incoming_acceleration(jd, par: int, acc: list, g, gravity: bool) -> list:
+    """The parent's spatial acceleration in the child frame; at the root the base's, −g
+    (gravity as an upward acceleration of the base, Featherstone 2008, sec. 5.3)."""
+    if par < 0:
+        a0 = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
+    else:
+        a0 = acc[par]
+    return sp.motion_to_child(jd.R, jd.p, a0)
+
+
+def _bias_pass(model, js, P, f_ext) -> tuple:
+    """The articulated-body algorithms' first pass (Featherstone 2008, Table 7.1), root to
+    leaves: body velocities v_i, velocity-product accelerations c_i = c_J + v_i × v_J and bias
+    forces p_i = v_i ×* I_i v_i − f_ext,i."""
+    nb = model.nbody
+    vel, cbias, pA = [None] * nb, [None] * nb, [None] * nb
+    for i, jd in enumerate(js):
+        par = int(model.body_parent[i])
+        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
+        vi = sp.add(vp, jd.vJ)
+        vel[i] = vi
+        cbias[i] = sp.add(jd.cJ, sp.motion_cross(vi, jd.vJ))
+        inertia = P.inertia(i)
+        pA[i] = sp.force_cross(vi, sp.inertia_apply(inertia, vi))
+        if f_ext is not None and f_ext[i] is not None:
+            pA[i] = sp.sub(pA[i], f_ext[i])
+    return vel, cbias, pA
+
+
 def _articulated_for_parent(Ia: list, U: list, fac: tuple, u: list, c: list, p: list) -> tuple:
     """What a joint passes to its parent (Featherstone 2008, Table 7.1), with one LDLᵀ
     factorization ``fac`` of D = Sᵀ I^A S: I^a = I^A − U D⁻¹ Uᵀ and p^a = p^A + I^a c + U D⁻¹ u,
@@ -402,20 +426,9 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
         Y = added_inertia[i]
         return [[I6[r][c] + Y[r][c] for c in range(6)] for r in range(6)]
 
-    vel, cbias = [None] * nb, [None] * nb
     IA = [None] * nb  # articulated inertia (6x6 rows) or None while still rigid
-    pA = [None] * nb
     # pass 1: velocities, bias accelerations and bias forces
-    for i, jd in enumerate(js):
-        par = int(model.body_parent[i])
-        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
-        vi = sp.add(vp, jd.vJ)
-        vel[i] = vi
-        cbias[i] = sp.add(jd.cJ, sp.motion_cross(vi, jd.vJ))
-        inertia = P.inertia(i)
-        pA[i] = sp.force_cross(vi, sp.inertia_apply(inertia, vi))
-        if f_ext is not None and f_ext[i] is not None:
-            pA[i] = sp.sub(pA[i], f_ext[i])
+    vel, cbias, pA = _bias_pass(model, js, P, f_ext)
     # pass 2: articulated inertias and bias forces, leaves to root
     U, Dsolve, u = [None] * nb, [None] * nb, [None] * nb
     for i in range(nb - 1, -1, -1):
@@ -458,11 +471,7 @@ def aba(model, q, v, tau, params=None, bk=None, gravity: bool = True, f_ext=None
     for i, jd in enumerate(js):
         par = int(model.body_parent[i])
         o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
-        if par < 0:
-            a0 = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
-            ap = sp.motion_to_child(jd.R, jd.p, a0)
-        else:
-            ap = sp.motion_to_child(jd.R, jd.p, acc[par])
+        ap = _incoming_acceleration(jd, par, acc, g, gravity)
         ai = sp.add(ap, cbias[i])
         if full[i]:
             w = sp.sub(jd.Sinv_T(tau[o: o + 6]), pA[i])
@@ -514,23 +523,13 @@ def hybrid_dynamics(model, q, v, a, tau, free, params=None, bk=None, gravity: bo
     js = _joints(model, P, q, v, bk)
     nb = model.nbody
     g = P.gravity
-    vel, cbias, IA, pA = [None] * nb, [None] * nb, [None] * nb, [None] * nb
     # pass 1: velocities, bias accelerations with the prescribed accelerations, bias forces
+    vel, cbias, pA = _bias_pass(model, js, P, f_ext)
+    IA = [_inertia6(P.inertia(i)) for i in range(nb)]
     for i, jd in enumerate(js):
-        par = int(model.body_parent[i])
         o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
-        vp = [0.0] * 6 if par < 0 else sp.motion_to_child(jd.R, jd.p, vel[par])
-        vi = sp.add(vp, jd.vJ)
-        vel[i] = vi
-        ci = sp.add(jd.cJ, sp.motion_cross(vi, jd.vJ))
         for s in range(k):
-            ci = sp.add(ci, sp.scale((1.0 - free[o + s]) * a[o + s], jd.S[s]))
-        cbias[i] = ci
-        inertia = P.inertia(i)
-        IA[i] = _inertia6(inertia)
-        pA[i] = sp.force_cross(vi, sp.inertia_apply(inertia, vi))
-        if f_ext is not None and f_ext[i] is not None:
-            pA[i] = sp.sub(pA[i], f_ext[i])
+            cbias[i] = sp.add(cbias[i], sp.scale((1.0 - free[o + s]) * a[o + s], jd.S[s]))
     # pass 2: articulated inertias and bias forces through the free columns, leaves to root
     Um, fac, u = [None] * nb, [None] * nb, [None] * nb
     for i in range(nb - 1, -1, -1):
@@ -565,11 +564,7 @@ def hybrid_dynamics(model, q, v, a, tau, free, params=None, bk=None, gravity: bo
     for i, jd in enumerate(js):
         par = int(model.body_parent[i])
         o, k = int(model.joint_qadr[i]), int(model.joint_nq[i])
-        if par < 0:
-            a0 = [-g[0], -g[1], -g[2], 0.0, 0.0, 0.0] if gravity else [0.0] * 6
-            ap = sp.motion_to_child(jd.R, jd.p, a0)
-        else:
-            ap = sp.motion_to_child(jd.R, jd.p, acc[par])
+        ap = _incoming_acceleration(jd, par, acc, g, gravity)
         ai = sp.add(ap, cbias[i])
         if k > 0:
             U = Um[i]
