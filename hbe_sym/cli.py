@@ -310,6 +310,10 @@ def cmd_run(args) -> int:
     from .report import judge
 
     print(f"{args.scenario}: {sr.result.t[-1]:.3f} s simulated in {wall:.1f} s")
+    if "fell" in sr.report:
+        # a movement: say first whether the body stayed up
+        r = sr.report
+        print(f"  fell: {'yes, at %.3f s (%s)' % (r['fell_time'], r['fell_reason']) if r['fell'] else 'no'}")
     for _, label, val, unit, lim, verdict, _src in judge(sr.report):
         limit = "" if lim is None else f"  (limit {f'{lim:.4g} {unit}'.strip()}: {verdict})"
         print(f"  {label:28s} {f'{val:10.4g} {unit}'.rstrip():16s}{limit}")

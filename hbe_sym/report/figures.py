@@ -14,7 +14,10 @@ from .. import injury
 from .limits import LIMITS
 
 __all__ = ["pulse", "head_acceleration", "upper_neck", "spine_compression", "spine_peaks", "spine_jolt",
-           "contact_forces", "energy_balance", "dri_response", "scenario_figures"]
+           "contact_forces", "energy_balance", "dri_response", "standing", "scenario_figures"]
+
+#: scenarios on the ground (hbe_sym.scenarios.movement): judged by :func:`standing`
+MOVEMENTS = ("stand", "squat", "step", "jump-kick", "jump_kick")
 
 G = injury.G
 #: levels drawn over time (the rest appear in the per-level peaks)
@@ -178,9 +181,43 @@ def dri_response(t, a):
     return fig
 
 
+def standing(res, report: dict | None = None):
+    """Did the body stay up: the pelvis's height and the trunk's tilt (pelvis to head, from the
+    vertical) over time with the report's ``fall_criteria`` (:mod:`hbe_sym.scenarios.movement`), and the
+    fall's time when there was one."""
+    if res.body_com is None or not np.size(res.body_com) or "head" not in res.body_names:
+        return None
+    crit = (report or {}).get("fall_criteria") or {}
+    FALL_ROOT_SHARE, FALL_TILT_DEG = crit.get("root_share", 0.5), crit.get("tilt_deg", 60.0)
+    pelvis = res.body_com[:, 0]
+    trunk = res.body_com[:, list(res.body_names).index("head")] - pelvis
+    tilt = np.degrees(np.arccos(np.clip(trunk[:, 2] / np.linalg.norm(trunk, axis=1), -1.0, 1.0)))
+    fig, (a1, a2) = _figure(2, 2.6)
+    a1.plot(res.t, pelvis[:, 2], color="k", lw=1.0, label="pelvis centre of mass")
+    a1.axhline(FALL_ROOT_SHARE * pelvis[0, 2], color="tab:red", ls="--", lw=1.0,
+               label=f"fall: below {FALL_ROOT_SHARE:.0%} of the start")
+    a1.axhline(0.0, color="0.5", lw=0.8)
+    a1.set(ylabel="height (m)", title="pelvis height")
+    a2.plot(res.t, tilt, color="k", lw=1.0, label="trunk tilt")
+    a2.axhline(FALL_TILT_DEG, color="tab:red", ls="--", lw=1.0, label=f"fall: {FALL_TILT_DEG:.0f} deg")
+    a2.set(xlabel="time (s)", ylabel="deg", title="trunk tilt from the vertical")
+    ft = (report or {}).get("fell_time")
+    for ax in (a1, a2):
+        if ft is not None:
+            ax.axvline(ft, color="tab:red", lw=0.8, alpha=0.6)
+        ax.legend(loc="best", fontsize=8)
+        ax.grid(alpha=0.3)
+    return fig
+
+
 def scenario_figures(name: str, res, report: dict, pulse_t=None, pulse_a=None, body_weight=None) -> dict:
     """{file stem: Figure} for a scenario's run (figures the run cannot give are left out)."""
     figs = {}
+    if name in MOVEMENTS:
+        figs["standing"] = standing(res, report)
+        figs["contact_forces"] = contact_forces(res, body_weight)
+        figs["energy_balance"] = energy_balance(res)
+        return {k: f for k, f in figs.items() if f is not None}
     if pulse_t is not None:
         figs["pulse"] = pulse(pulse_t, pulse_a, "seat acceleration along the spine" if name == "ejection"
                               else "sled deceleration")

@@ -42,6 +42,18 @@ LIMITS = {
                  "about 5 % spinal injury in operational ejections: Brinkley & Shaffer 1971, AGARD-AR-330, MIL-S-9479"),
     "head_excursion": Limit("head forward excursion", "m", 1.0, None, "no regulatory limit for an adult"),
     "head_acceleration_peak": Limit("head acceleration peak", "g", 1.0 / injury.G, None, ""),
+    # movements on the ground (hbe_sym.scenarios.movement): what a person watching would judge
+    "efficiency": Limit("tracking efficiency (joints)", "%", 1.0, None, "the joint-space share of the commanded motion"),
+    "efficiency_world": Limit("efficiency in the world", "%", 1.0, None,
+                              "every body's centre of mass against the reference with its stance foot planted"),
+    "com_margin_min": Limit("centre of mass to support edge, least", "cm", 100.0, None,
+                            "negative: outside the support polygon"),
+    "trunk_tilt_max_deg": Limit("trunk tilt, largest", "deg", 1.0, 60.0, "this project's fall threshold"),
+    "sink_max": Limit("deepest body below the ground", "cm", 100.0, 0.05, "this project's fall threshold"),
+    "peak_grf_bw": Limit("vertical ground force peak", "BW", 1.0, None, "body weights"),
+    "strength_use_max": Limit("joint torque over the subject's strength", "", 1.0, 1.0,
+                              "the measured maximal torque that way (hbe info --strength)"),
+    "sway_rms": Limit("centre-of-pressure sway RMS", "mm", 1e3, None, "quiet standing"),
 }
 
 

@@ -1,0 +1,121 @@
+"""Movements judged in the world (hbe_sym.scenarios.movement): a fall is seen whatever the
+joint-space efficiency says, the support margin has its closed forms, the planted reference
+undoes a rigid move of the root, and the scenarios check their input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hbe_sym import scenarios
+from hbe_sym.control import Reference, SpinalReflexes, Tracking, load_motion
+from hbe_sym.scenarios import movement as mv
+from hbe_sym.sim import Environment, SimulationError, Simulator, settled_on_ground
+
+G = 9.80665
+
+
+# -- the support polygon ------------------------------------------------------------------------
+def test_support_margin_closed_forms():
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [1, 0.5]])  # inner and edge points too
+    assert mv.support_margin([0.5, 0.5], square) == pytest.approx(0.5)
+    assert mv.support_margin([0.9, 0.5], square) == pytest.approx(0.1)
+    assert mv.support_margin([2.0, 0.5], square) == pytest.approx(-1.0)
+    assert mv.support_margin([2.0, 2.0], square) == pytest.approx(-np.sqrt(2.0))
+    # one support point, and two (a segment): never inside
+    assert mv.support_margin([3.0, 4.0], [[0.0, 0.0]]) == pytest.approx(-5.0)
+    assert mv.support_margin([0.5, 1.0], [[0.0, 0.0], [1.0, 0.0]]) == pytest.approx(-1.0)
+    assert mv.support_margin([0.5, 0.0], [[0.0, 0.0], [1.0, 0.0], [0.5, 0.0]]) == pytest.approx(0.0)
+    assert np.isnan(mv.support_margin([0.0, 0.0], np.zeros((0, 2))))
+
+
+def test_planted_reference_undoes_a_rigid_move_of_the_root(full_body):
+    cm, m = full_body, full_body.model
+    q0 = settled_on_ground(cm, passive=True)
+    sites = mv.contact_sites(m)
+    feet = [sites[f"{s}.{p}"][:2] for s in ("l", "r") for p in ("heel", "mt1", "mt5", "toe_tip")]
+    o = cm.forward_kinematics(q0)
+    f0 = np.array([o[m.body_id(b), :3, :3] @ p + o[m.body_id(b), :3, 3] for b, p in feet])
+    qq = np.repeat(q0[None], 3, axis=0)
+    qq[1, m.coordinate_id("pelvis_tz")] += 0.3
+    qq[1, m.coordinate_id("pelvis_rz")] += 0.5
+    qq[2, m.coordinate_id("pelvis_tx")] -= 0.2
+    qq[2, m.coordinate_id("pelvis_ry")] += 0.2
+    qp = mv._planted(cm, qq, f0, feet)
+    assert np.abs(qp - q0).max() < 1e-12
+    # a lifted foot is not the stance foot: with the left knee flexed the right foot stays put
+    qk = q0.copy()
+    qk[m.coordinate_id("hip_l_ry")] -= 0.6
+    qk[m.coordinate_id("knee_l_ry")] += 1.0
+    qp = mv._planted(cm, qk[None], f0, feet)[0]
+    o = cm.forward_kinematics(qp)
+    right = np.array([o[m.body_id(b), :3, :3] @ p + o[m.body_id(b), :3, 3] for b, p in feet[4:]])
+    np.testing.assert_allclose(right, f0[4:], atol=1e-9)
+
+
+# -- a fall is seen -----------------------------------------------------------------------------
+def test_a_passive_body_falls_and_the_report_says_when(full_body):
+    """No control: the body folds and drops; the report flags the fall, its time and reason,
+    while a standing record before it has the centre of mass over the feet."""
+    cm = full_body
+    q0 = settled_on_ground(cm, passive=True)
+    r = Simulator(cm, integrator="implicit", dt=5e-4).run(1.5, q0=q0, record_every=0.01)
+    rep = mv.movement_report(cm, r)
+    assert rep["fell"] is True and 0.05 < rep["fell_time"] < 1.5, rep
+    assert rep["fell_reason"]
+    # at the start it stands on both feet, the ground carrying its weight
+    assert rep["com_margin"][0] > 0.01
+    grf0 = r.contact_force[0, :, 2].sum() / (cm.model.total_mass * G)
+    assert grf0 == pytest.approx(1.0, abs=0.02)
+
+
+def test_held_posture_does_not_fall(full_body):
+    """The cerebellar controller holding the settled posture (torque-driven, root and discs
+    passive): 1 s on the ground without falling, the centre of mass inside the support, the
+    ground carrying the weight, torques within the subject's strengths."""
+    sc = scenarios.stand(full_body, duration=1.0, noise=0.0)
+    rep = sc.report
+    assert rep["fell"] is False, rep
+    assert rep["com_margin_min"] > 0.01
+    assert rep["peak_grf_bw"] == pytest.approx(1.0, abs=0.1)
+    assert rep["strength_use_max"] < 1.0
+    assert rep["sway_rms"] < 0.01 and rep["com_sway_rms"] < 0.01
+
+
+def test_full_score_in_joint_space_but_fallen_in_the_world(full_body):
+    """The README's jump-kick: the joint-space efficiency is ~100 % while the body falls over;
+    the report must say it fell and give a world efficiency far below the joint one."""
+    cm = full_body
+    sc = scenarios.jump_kick(cm, duration=1.3)
+    rep = sc.report
+    print(f"\njump-kick, torque-driven: efficiency {rep['efficiency']:.2f} %, world {rep['efficiency_world']:.1f} %, "
+          f"fell {rep['fell']} at {rep['fell_time']} s ({rep['fell_reason']}), peak GRF {rep['peak_grf_bw']:.1f} BW, "
+          f"strength use {rep['strength_use_max']:.2f} ({rep['strength_use_joint']})")
+    assert rep["efficiency"] > 99.0
+    assert rep["fell"] is True
+    assert rep["efficiency_world"] < rep["efficiency"] - 20
+
+
+# -- input --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("push, what", [((0.5, 100.0, 0.1, "up"), "direction"),
+                                        ((0.5, -100.0, 0.1, "forward"), "force"),
+                                        ((0.5, 100.0), "push"),
+                                        ("0.5,100,x,forward", "push"),
+                                        ((0.5, 100.0, 0.1, (0.0, 0.0)), "direction")])
+def test_stand_push_bad_input(full_body, push, what):
+    with pytest.raises(ValueError, match=what):
+        scenarios.stand(full_body, duration=0.1, push=push)
+
+
+def test_push_table_is_a_force_at_the_pelvis(full_body):
+    m = full_body.model
+    t, vals = mv._push_table(m, "0.5,115,0.1,left", 2.0)
+    iy = m.coordinate_id("pelvis_ty")
+    on = (t > 0.5) & (t <= 0.6 + 1e-12)
+    assert np.all(vals[on, iy] == 115.0) and np.all(vals[~on, iy] == 0.0)
+    assert np.count_nonzero(vals[:, [i for i in range(m.nv) if i != iy]]) == 0
+
+
+def test_movement_scenarios_are_listed():
+    for name in ("stand", "squat", "step", "jump-kick"):
+        assert name in scenarios.SCENARIOS
