@@ -82,6 +82,38 @@ def test_held_posture_does_not_fall(full_body):
     assert rep["sway_rms"] < 0.01 and rep["com_sway_rms"] < 0.01
 
 
+def test_quiet_stance_survives_sway_noise_and_a_push(full_body):
+    """Quiet stance (the centre of mass 5 cm in front of the ankles) held by the torque-driven
+    posture tracking: 2 N s^½ of sway noise on the root and a 0.1 s forward push of 15 % of the
+    body weight at the pelvis at 1 s; standing 3 s later. (From the standing pose itself, whose
+    centre of mass lies 3 cm in front of the heels, the same noise topples it in 2 s.)"""
+    cm = full_body
+    W = cm.model.total_mass * G
+    sc = scenarios.stand(cm, duration=4.0, noise=2.0, push=(1.0, 0.15 * W, 0.1, "forward"), seed=3)
+    rep = sc.report
+    print(f"\nstand 4 s, 2 N s^1/2 and a 15 % BW push: fell {rep['fell']}, com margin min "
+          f"{rep['com_margin_min'] * 100:.1f} cm, COP sway RMS {rep['sway_rms'] * 1000:.1f} mm, "
+          f"com sway RMS {rep['com_sway_rms'] * 1000:.1f} mm, torque/strength {rep['strength_use_max']:.2f} "
+          f"({rep['strength_use_joint']})")
+    assert rep["fell"] is False, rep
+    assert rep["trunk_tilt_max_deg"] < 15.0
+    assert rep["t_end"] == pytest.approx(4.0)
+
+
+def test_quiet_stance_puts_the_centre_of_mass_ahead_of_the_ankles(full_body):
+    from hbe_sym.sim import quiet_stance
+
+    cm, m = full_body, full_body.model
+    q = quiet_stance(cm, com_ahead=0.05)
+    o = cm.forward_kinematics(q)
+    ankle = o[[m.body_id("foot_l"), m.body_id("foot_r")], :3, 3].mean(axis=0)
+    # settled (the discs loaded, the root pitched to put the pressure under the mass): within 5 mm
+    assert cm.com(q)[0] - ankle[0] == pytest.approx(0.05, abs=0.005)
+    assert q[m.coordinate_id("ankle_l_ry")] < -0.02   # dorsiflexed
+    with pytest.raises(ValueError, match="com_ahead"):
+        quiet_stance(cm, com_ahead=0.5)
+
+
 def test_full_score_in_joint_space_but_fallen_in_the_world(full_body):
     """The README's jump-kick: the joint-space efficiency is ~100 % while the body falls over;
     the report must say it fell and give a world efficiency far below the joint one."""

@@ -28,7 +28,7 @@ import numpy as np
 from .. import injury
 from ..control import Reference, SpinalReflexes, Tracking, load_motion, tracking_efficiency
 from ..sim import Environment, SimulationError, Simulator
-from ..sim.environment import contact_sites, settled_on_ground
+from ..sim.environment import contact_sites, quiet_stance, settled_on_ground
 from .impact import ScenarioResult, _subject
 
 __all__ = ["movement_report", "support_margin", "stand", "squat", "step", "jump_kick",
@@ -360,8 +360,9 @@ def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, d
           omega: float = 30.0, reflexes: bool = True, seed: int = 0, record_every: float = 0.01,
           progress: Any = None) -> ScenarioResult:
     """Quiet standing on the ground: the cerebellar controller holds the settled posture's
-    rotations (torque-driven), the root and discs passive, under ``noise`` N s^½ of white force
-    noise on every coordinate, and ``push`` = ``(t, force_N, duration_s, direction)`` a horizontal
+    rotations (torque-driven), the root and discs passive, in quiet stance
+    (:func:`hbe_sym.sim.quiet_stance`: the centre of mass 5 cm in front of the ankles), under sway
+    forces on the root (white noise of ``noise`` N s^½ along each axis), and ``push`` = ``(t, force_N, duration_s, direction)`` a horizontal
     force at the pelvis (direction: ``"forward"``, ``"backward"``, ``"left"``, ``"right"`` or an
     (x, y) vector).
 
@@ -375,7 +376,7 @@ def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, d
             raise ValueError(f"stand: {nm} must be positive and finite, got {v!r}")
     if not (np.isfinite(noise) and noise >= 0):
         raise ValueError(f"stand: noise must be non-negative and finite, got {noise!r}")
-    q0 = settled_on_ground(model, passive=True)
+    q0 = quiet_stance(model, passive=True)
     rot = [n for n in m.coordinate_names if n[-2] == "r" and not n.startswith(m.joint_names[0] + "_")]
     idx = [m.coordinate_id(n) for n in rot]
     ref = Reference(t=[0.0, duration], q=np.repeat(q0[idx][None], 2, axis=0), at_rest=True)
@@ -385,7 +386,13 @@ def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, d
                    reflexes=reflexes, seed=seed)
     if push is not None:
         tau = _push_table(m, push, duration)
-    sim = Simulator(model, integrator="implicit", dt=dt, noise=noise if noise > 0 else None)
+    # the sway forces: white noise of ``noise`` N s^½ along each axis on the root (the pelvis).
+    # Not on every coordinate: white torque noise on a light segment (the hand's, the toes', the
+    # pelvis's own rotations within the servo bandwidth of the joints around it) feeds it energy
+    # at sigma^2 / (2 I), watts for a few grams' inertia, which shakes rather than sways it
+    root = m.joint_names[0]
+    sway = {f"{root}_{c}": noise for c in ("tx", "ty", "tz")}
+    sim = Simulator(model, integrator="implicit", dt=dt, noise=sway if noise > 0 else None)
     try:
         res = sim.run(duration, q0=q0, tau=tau, tracking=Tracking.critically_damped(rot, ref, omega=omega),
                       reflexes=SpinalReflexes() if reflexes else None, record_every=record_every, seed=seed,

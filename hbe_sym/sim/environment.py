@@ -844,6 +844,61 @@ def settled_on_ground(cm, ground: ContactPlane | None = None, q=None, passive: b
     return q0
 
 
+#: quiet stance: the centre of mass about 5 cm in front of the ankle joints (the line of gravity
+#: passes a few centimetres anterior to the ankles; Winter 1995, Gait Posture 3:193, recalled)
+QUIET_STANCE_COM_AHEAD = 0.05
+
+
+def quiet_stance(cm, com_ahead: float = QUIET_STANCE_COM_AHEAD, ground: ContactPlane | None = None,
+                 passive: bool = True) -> np.ndarray:
+    """The standing pose leaning at the ankles (dorsiflexion, the feet flat) so that the centre of
+    mass lies ``com_ahead`` m in front of the midpoint of the ankle joints, then
+    :func:`settled_on_ground` (with ``passive``). The standing pose itself (every joint at zero)
+    has the centre of mass about 2 cm behind the ankles, a few centimetres in front of the heels:
+    a body held rigid there tips backwards under a small sway."""
+    from scipy.optimize import brentq
+
+    m = cm.model
+    if not (np.isfinite(com_ahead) and -0.1 <= com_ahead <= 0.15):
+        raise ValueError(f"com_ahead must lie in [-0.1, 0.15] m, got {com_ahead!r}")
+    root = m.joint_names[0]
+    iry = m.coordinate_id(f"{root}_ry")
+    ankles = [m.coordinate_id(n) for n in m.coordinate_names if n.startswith("ankle_") and n.endswith("_ry")]
+    feet = [m.body_id(b) for b in m.body_names if b.startswith("foot_")]
+    if len(ankles) != 2 or len(feet) != 2:
+        raise ValueError("quiet_stance needs a body with two ankles (ankle_*_ry) and two feet (foot_*)")
+    q = cm.standing_pose()
+
+    def pose(phi):
+        # the body pitched forward by phi about the root, the ankles dorsiflexed by phi: feet flat
+        qq = q.copy()
+        qq[iry] += phi
+        qq[ankles] -= phi
+        return qq
+
+    def ahead(phi):
+        qq = pose(phi)
+        ankle = cm.forward_kinematics(qq)[feet, :3, 3].mean(axis=0)
+        return cm.com(qq)[0] - ankle[0] - com_ahead
+
+    def ahead_settled(phi):
+        # the same on the ground: the settle pitches the root to put the pressure under the mass
+        qq = settled_on_ground(cm, ground=ground, q=pose(phi))
+        ankle = cm.forward_kinematics(qq)[feet, :3, 3].mean(axis=0)
+        return cm.com(qq)[0] - ankle[0] - com_ahead
+
+    phi = brentq(ahead, -0.3, 0.3, xtol=1e-12)
+    # a secant on the settled lean, from the unsettled one and a step beside it
+    p0, p1 = phi, phi + 0.01
+    f0, f1 = ahead_settled(p0), ahead_settled(p1)
+    for _ in range(8):
+        if abs(f1) < 1e-5 or f1 == f0:
+            break
+        p0, p1, f0 = p1, p1 - f1 * (p1 - p0) / (f1 - f0), f1
+        f1 = ahead_settled(p1)
+    return settled_on_ground(cm, ground=ground, q=pose(p1), passive=passive)
+
+
 def _static_contacts(cm, ground, pts, q) -> tuple:
     """World positions (n, 3) of the contact points and their static normal forces (n,) on a
     horizontal ground: the Hunt-Crossley spring k d^e at rest."""
