@@ -128,6 +128,10 @@ class Tracking:
     #: the reference acceleration at t = 0 (a body holding its posture), on top of the run's
     #: ``activation0``; False keeps ``activation0`` as given
     settle: bool = True
+    #: the capture-point balance layer (:class:`hbe_sym.control.Balance`): shifts the references
+    #: of the tracked ankle and hip rotations towards keeping the centre of mass over the support
+    #: (force-driven outputs only)
+    balance: Any = None
 
     def controller_params(self, model, default: np.ndarray) -> np.ndarray:
         """The parameter vector of the controller's model."""
@@ -216,8 +220,11 @@ class Tracking:
                                  "with F0 > 0")
         return np.array(out)
 
-    def pack(self, model, duration: float, record_every: float, muscle_table: np.ndarray | None = None) -> tuple:
-        """(track table (m, 2): coordinate and level, reference table, its length, gains)."""
+    def pack(self, model, duration: float, record_every: float, muscle_table: np.ndarray | None = None,
+             cm=None, q0=None) -> tuple:
+        """(track table (m, TRACK stride): coordinate, level and the balance layer's feed,
+        reference table, its length, gains and configuration entries). The balance layer needs
+        the compiled model ``cm`` and the start ``q0``."""
         idx = self.indices(model)
         if self.reference.m != len(idx):
             raise ValueError(f"tracking: the reference has {self.reference.m} outputs for {len(idx)} coordinates")
@@ -251,7 +258,16 @@ class Tracking:
         step = self.grid_dt or min(record_every, 1e-3)
         grid = np.arange(0.0, duration + step, step)
         tab = np.concatenate([grid, self.reference.tables(grid).ravel()])
-        return L.TRACK.pack(len(idx), coord=idx, level=lv), tab, len(grid), gains
+        axis, bgain = np.full(len(idx), -1.0), np.zeros(len(idx))
+        if self.balance is not None:
+            if cm is None or q0 is None:
+                raise ValueError("tracking with a balance layer needs the compiled model and q0 (Simulator.run)")
+            if self.muscles:
+                raise ValueError("the balance layer feeds outputs driven by generalized forces (muscles=False)")
+            axis, bgain = self.balance.feeds(cm, q0, idx)
+            gains.update(self.balance.config(cm, q0))
+        return (L.TRACK.pack(len(idx), coord=idx, level=lv, bal_axis=axis, bal_gain=bgain), tab, len(grid),
+                gains)
 
 
 def tracking_efficiency(result, reference: Reference, coordinates=None) -> float:

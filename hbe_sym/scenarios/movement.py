@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .. import injury
-from ..control import Reference, SpinalReflexes, Tracking, load_motion, tracking_efficiency
+from ..control import Balance, Reference, SpinalReflexes, Tracking, load_motion, tracking_efficiency
 from ..sim import Environment, SimulationError, Simulator
 from ..sim.environment import contact_sites, quiet_stance, settled_on_ground
 from .impact import ScenarioResult, _subject
@@ -309,21 +309,23 @@ def _finish(name, cm, res, err, reference, options, extra=None) -> ScenarioResul
     return ScenarioResult(name, res, report, None, options, subject=_subject(cm))
 
 
-def _track(cm, motion: str, duration, dt, omega, muscles, reflexes, record_every, progress, name):
+def _track(cm, motion: str, duration, dt, omega, muscles, reflexes, record_every, progress, name, balance=False):
     m = cm.model
     if not (np.isfinite(omega) and omega > 0):
         raise ValueError(f"{name}: omega must be positive and finite, got {omega!r}")
-    q0 = settled_on_ground(cm, passive=True)
+    q0 = quiet_stance(cm, passive=True)
     ref, sel = load_motion(motion, m, q0=q0, coordinates="rotations")
     if duration is None:
         duration = float(ref._t1) + 0.5
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"{name}: duration must be positive and finite, got {duration!r}")
-    options = dict(duration=duration, dt=dt, omega=omega, muscles=muscles, reflexes=reflexes)
+    options = dict(duration=duration, dt=dt, omega=omega, muscles=muscles, reflexes=reflexes, balance=balance)
     integrator = "rk4" if muscles else "implicit"
     sim = Simulator(cm, integrator=integrator, dt=dt)
+    tr = Tracking.critically_damped(sel, ref, omega=omega, muscles=muscles,
+                                    balance=Balance() if balance else None)
     try:
-        res = sim.run(duration, q0=q0, tracking=Tracking.critically_damped(sel, ref, omega=omega, muscles=muscles),
+        res = sim.run(duration, q0=q0, tracking=tr,
                       reflexes=SpinalReflexes() if reflexes else None, record_every=record_every,
                       progress=progress)
         err = None
@@ -333,32 +335,37 @@ def _track(cm, motion: str, duration, dt, omega, muscles, reflexes, record_every
 
 
 def squat(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.0, muscles: bool = False,
-          reflexes: bool = True, record_every: float = 5e-3, progress: Any = None) -> ScenarioResult:
+          reflexes: bool = True, balance: bool = True, record_every: float = 5e-3,
+          progress: Any = None) -> ScenarioResult:
     """The shipped squat tracked by the cerebellar controller on the ground, root and discs
     passive (``duration`` 0: the motion's own length plus 0.5 s; ``muscles``: through the muscles,
     rk4 at ``dt``). Report: :func:`movement_report`."""
-    return _track(model, "squat", duration or None, dt, omega, muscles, reflexes, record_every, progress, "squat")
+    return _track(model, "squat", duration or None, dt, omega, muscles, reflexes, record_every, progress, "squat",
+                  balance)
 
 
 def step(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.0, muscles: bool = False,
-         reflexes: bool = True, record_every: float = 5e-3, progress: Any = None) -> ScenarioResult:
+         reflexes: bool = True, balance: bool = True, record_every: float = 5e-3,
+         progress: Any = None) -> ScenarioResult:
     """The shipped step tracked by the cerebellar controller on the ground, root and discs
     passive (options as :func:`squat`). Report: :func:`movement_report`."""
-    return _track(model, "step", duration or None, dt, omega, muscles, reflexes, record_every, progress, "step")
+    return _track(model, "step", duration or None, dt, omega, muscles, reflexes, record_every, progress, "step",
+                  balance)
 
 
 def jump_kick(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.0, muscles: bool = False,
-              reflexes: bool = True, record_every: float = 5e-3, progress: Any = None) -> ScenarioResult:
+              reflexes: bool = True, balance: bool = False, record_every: float = 5e-3,
+              progress: Any = None) -> ScenarioResult:
     """The paper's jump-kick (crouch, jump, a right front kick in flight, land) tracked by the
     cerebellar controller on the ground, root and discs passive (options as :func:`squat`).
     Report: :func:`movement_report`."""
     return _track(model, "jump_kick", duration or None, dt, omega, muscles, reflexes, record_every, progress,
-                  "jump_kick")
+                  "jump_kick", balance)
 
 
 def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, dt: float = 2.5e-4,
-          omega: float = 30.0, reflexes: bool = True, seed: int = 0, record_every: float = 0.01,
-          progress: Any = None) -> ScenarioResult:
+          omega: float = 30.0, reflexes: bool = True, balance: bool = True, seed: int = 0,
+          record_every: float = 0.01, progress: Any = None) -> ScenarioResult:
     """Quiet standing on the ground: the cerebellar controller holds the settled posture's
     rotations (torque-driven), the root and discs passive, in quiet stance
     (:func:`hbe_sym.sim.quiet_stance`: the centre of mass 5 cm in front of the ankles), under sway
@@ -383,7 +390,7 @@ def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, d
     tau = None
     seed = int(seed)
     options = dict(duration=duration, noise=noise, push=None if push is None else str(push), dt=dt, omega=omega,
-                   reflexes=reflexes, seed=seed)
+                   reflexes=reflexes, balance=balance, seed=seed)
     if push is not None:
         tau = _push_table(m, push, duration)
     # the sway forces: white noise of ``noise`` N s^½ along each axis on the root (the pelvis).
@@ -394,7 +401,8 @@ def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, d
     sway = {f"{root}_{c}": noise for c in ("tx", "ty", "tz")}
     sim = Simulator(model, integrator="implicit", dt=dt, noise=sway if noise > 0 else None)
     try:
-        res = sim.run(duration, q0=q0, tau=tau, tracking=Tracking.critically_damped(rot, ref, omega=omega),
+        tr = Tracking.critically_damped(rot, ref, omega=omega, balance=Balance() if balance else None)
+        res = sim.run(duration, q0=q0, tau=tau, tracking=tr,
                       reflexes=SpinalReflexes() if reflexes else None, record_every=record_every, seed=seed,
                       progress=progress)
         err = None

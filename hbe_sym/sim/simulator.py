@@ -408,7 +408,7 @@ class Simulator:
         track, ref_tab, nref_t, ntrack = np.zeros((0, L.TRACK.stride)), np.zeros(1), 0, 0
         p_ctrl, adapt_idx, adapt_names = cm.params, np.zeros(0, int), ()
         if tracking is not None:
-            track, ref_tab, nref_t, gains = tracking.pack(m, duration, record_every, self._mus)
+            track, ref_tab, nref_t, gains = tracking.pack(m, duration, record_every, self._mus, cm=cm, q0=q0)
             ntrack = len(track)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
