@@ -43,6 +43,8 @@ __all__ = ["Ground", "MovingFrame", "ContactPlane", "Belt", "Anchor", "Environme
 
 #: the foot contact points of the default subject (per side), the support of a standing body
 FOOT_POINTS = ("heel", "mt1", "mt5", "toe_tip")
+#: samples kept of a moving frame's motion in :meth:`Environment.describe`
+DESCRIBE_KNOTS = 400
 
 
 class EnvironmentError(ValueError):
@@ -472,6 +474,34 @@ class Environment:
         p = np.array([np.interp(t, tt, pos[:, c]) for c in range(3)])
         v = np.array([np.interp(t, tt, vel[:, c]) for c in range(3)])
         return p + v * dt, v
+
+    def describe(self, model, knots: int = DESCRIBE_KNOTS) -> dict:
+        """The environment's geometry as plain JSON data, for ``Result.info["environment"]`` and
+        the viewer (:mod:`hbe_sym.viewer`): ``{"points": {name: [body, [x, y, z], radius]},
+        "planes": [{"name", "frame", "origin", "normal", "axis", "extent", "depth"}], "frames":
+        {name: {"t", "position", "velocity_end"}}, "belts": [{"name", "nodes"}]}``; a belt node is
+        a point name or ``{"anchor": [x, y, z], "frame": name | None}``. A frame's motion table is
+        kept at up to ``knots`` samples (linear interpolation between them; past the end it moves
+        on at ``velocity_end``): the picture of the motion, not the simulated one."""
+        points = self.resolve_points(model)
+        out = {"points": {n: [model.body_names[b], [float(x) for x in p], float(r)] for n, (b, p, r) in points.items()},
+               "planes": [], "frames": {}, "belts": []}
+        for pl in self.planes:
+            o, n, u, ext, depth = pl.geometry()
+            out["planes"].append({"name": pl.name, "frame": pl.frame, "origin": o.tolist(), "normal": n.tolist(),
+                                  "axis": u.tolist(), "extent": [float(e) for e in ext], "depth": float(depth)})
+        for f in self.frames:
+            t, pos, vel = f.tables()
+            if len(t) > knots:
+                tk = np.linspace(t[0], t[-1], knots)
+                pos = np.column_stack([np.interp(tk, t, pos[:, c]) for c in range(3)])
+                t = tk
+            out["frames"][f.name] = {"t": t.tolist(), "position": pos.tolist(), "velocity_end": vel[-1].tolist()}
+        for b in self.belts:
+            out["belts"].append({"name": b.name, "nodes": [nd if isinstance(nd, str) else
+                                                           {"anchor": [float(x) for x in nd.position], "frame": nd.frame}
+                                                           for nd in b.nodes()]})
+        return out
 
     def belt_path(self, belt: Belt, points: dict, body_state, t: float = 0.0) -> np.ndarray:
         """World positions (n, 3) of ``belt``'s nodes; ``body_state`` is [(R, o)] per body."""

@@ -545,7 +545,9 @@ class Simulator:
                 "dt": self.dt, "last_step": float(st["h_last"]), "adaptive_names": list(self._adapt_names),
                 "gravity": [float(g) for g in m.gravity], "charts": chart_info,
                 "chart_switches": int(st["switches"]), "chart_switch_jump": float(st["switch_dx"]),
-                "chart_switch_jump_rate": float(st["switch_dv"])}
+                "chart_switch_jump_rate": float(st["switch_dv"]),
+                # what the body touched, for the viewer (hbe_sym.viewer)
+                "environment": environment.describe(m)}
         names = dict(coordinate_names=m.coordinate_names, body_names=m.body_names,
                      tracked_names=tuple(m.coordinate_names[int(i)] for i in track_idx[:ntrack]),
                      fuzzy_names=tuple(fuzzy.coordinates) if fuzzy is not None else (),
