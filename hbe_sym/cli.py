@@ -306,7 +306,7 @@ def cmd_run(args) -> int:
         print(f"hbe run: {e}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - t0
-    page = sr.save(out, overwrite=args.overwrite, build=cm.build_info)
+    page = sr.save(out, overwrite=args.overwrite, build=cm.build_info, model=cm)
     from .report import judge
 
     print(f"{args.scenario}: {sr.result.t[-1]:.3f} s simulated in {wall:.1f} s")
@@ -317,6 +317,7 @@ def cmd_run(args) -> int:
         print(f"  check {k:22s} {c['value']:10.4g}        (limit {c['limit']:.3g}: {'pass' if c['passed'] else 'FAILED'})")
         if not c["passed"]:
             status = status or 3
+    print(f"viewer: {out / 'view.html'}")
     print(f"report: {page}")
     return status
 
@@ -331,6 +332,42 @@ def cmd_report(args) -> int:
         print(f"hbe report: {e}", file=sys.stderr)
         return 2
     print(f"report: {page}")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from .report import ReportError, load_report
+    from .sim import Result
+    from .sim.result import ResultFormatError
+    from .viewer import ViewerError, write_view
+
+    src = Path(args.result)
+    folder = src if src.is_dir() and (src / "result.npz").is_file() else None
+    try:
+        res = Result.load(folder / "result.npz" if folder else src)
+        subject = _source(args)
+        title = None
+        if folder is not None and (folder / "report.json").is_file():
+            doc = load_report(folder)
+            title = f"{doc['scenario']}: HBE-Sym"
+            # the subject the run used, as its report names it (unless given here)
+            s = doc.get("subject", {})
+            if subject is None and {"height", "mass_kg", "sex"} <= set(s):
+                from .body.subject import Subject
+
+                subject = Subject(height=s["height"], mass=s["mass_kg"], sex=s["sex"])
+        if args.out:
+            out = Path(args.out)
+        else:
+            out = (src if src.is_dir() else src.parent) / "view.html"
+        if out.exists() and not args.overwrite and not (folder is not None and args.out is None):
+            print(f"hbe view: {out} exists; pass --overwrite or choose --out", file=sys.stderr)
+            return 2
+        page = write_view(res, subject, out, title=title, every=args.every, force_scale=args.force_scale)
+    except (ResultFormatError, ReportError, ViewerError, FileNotFoundError) as e:
+        print(f"hbe view: {e}", file=sys.stderr)
+        return 2
+    print(f"viewer: {page}")
     return 0
 
 
@@ -369,6 +406,19 @@ def main(argv=None) -> int:
     rep = sub.add_parser("report", help="re-render report.html and the figures of a scenario output folder")
     rep.add_argument("folder")
     rep.set_defaults(func=cmd_report)
+    v = sub.add_parser("view", help="write the 3D viewer page (one self-contained HTML file) of a saved run")
+    v.add_argument("result", help="a result.npz, a streamed result folder, or a folder written by hbe run")
+    v.add_argument("--out", help="the page (default: view.html beside the result)")
+    v.add_argument("--subject", dest="source", help="the subject or tree .toml file the run used "
+                   "(default: the one the folder's report names, else the default subject)")
+    v.add_argument("--height", type=float, help="subject height, m")
+    v.add_argument("--mass", type=float, help="subject mass, kg")
+    v.add_argument("--sex", choices=("male", "female"))
+    v.add_argument("--every", type=int, default=1, help="draw every N-th record (default 1)")
+    v.add_argument("--force-scale", type=float, default=None, help="N per metre of force arrow "
+                   "(default: the subject's weight)")
+    v.add_argument("--overwrite", action="store_true", help="replace an existing page")
+    v.set_defaults(func=cmd_view)
     args = ap.parse_args(argv)
     return args.func(args)
 

@@ -21,7 +21,7 @@ LAYERS = {
     "derive": 3, "io": 3,
     "codegen": 4,
     "api": 5,
-    "sim": 6, "control": 6,
+    "sim": 6, "control": 6, "viewer": 6,
     "injury": 7, "scenarios": 8, "equations": 8, "report": 8, "cli": 9, "__init__": 9,
 }
 

@@ -10,6 +10,7 @@
                     run, the plots embedded (self-contained, no network access)
 ``pulse.csv``       the frame's acceleration pulse: ``t_s,acceleration_m_s2`` (when there is one)
 ``figures/*.png``   each plot as a file
+``view.html``       the run in 3D, animated (:func:`hbe_sym.viewer.write_view`; self-contained)
 =================== ===========================================================================
 
 :func:`render` re-renders ``report.html`` and the figures from a folder's saved files
@@ -39,7 +40,7 @@ __all__ = ["write", "render", "load_report", "check_free", "ReportError", "LIMIT
 REPORT_FORMAT = "hbe-sym-report"
 REPORT_VERSION = 1
 #: the files :func:`write` owns in a folder
-FILES = ("result.npz", "report.json", "report.html", "pulse.csv", "figures")
+FILES = ("result.npz", "report.json", "report.html", "pulse.csv", "figures", "view.html")
 
 
 class ReportError(ValueError):
@@ -98,11 +99,24 @@ def _stage_rendered(stage: Path, doc: dict, pngs: dict) -> None:
     (stage / "report.html").write_text(render_html(doc, pngs), encoding="utf-8")
 
 
-def write(sr, out, overwrite: bool = False, build: dict | None = None) -> Path:
+def _view_model(sr, model):
+    """The model of the run's viewer page: the one given, else the subject the report names."""
+    if model is not None:
+        return model
+    subj = getattr(sr, "subject", None) or {}
+    if {"height", "mass_kg", "sex"} <= set(subj):
+        from ..body.subject import Subject
+
+        return Subject(height=subj["height"], mass=subj["mass_kg"], sex=subj["sex"])
+    return None
+
+
+def write(sr, out, overwrite: bool = False, build: dict | None = None, model=None) -> Path:
     """Write a :class:`hbe_sym.scenarios.ScenarioResult` into the folder ``out`` (created if
     missing); returns the path of ``report.html``. ``build``: the model's build information
-    (``CompiledModel.build_info``) for the page. Raises ``FileExistsError`` if ``out`` holds
-    any of :data:`FILES` and ``overwrite`` is false."""
+    (``CompiledModel.build_info``) for the page. ``model``: the CompiledModel (or Model,
+    Subject) the run used, for ``view.html`` (default: the subject the report names). Raises
+    ``FileExistsError`` if ``out`` holds any of :data:`FILES` and ``overwrite`` is false."""
     out = Path(out)
     check_free(out, overwrite)
     out.mkdir(parents=True, exist_ok=True)
@@ -116,6 +130,10 @@ def write(sr, out, overwrite: bool = False, build: dict | None = None) -> Path:
             np.savetxt(stage / "pulse.csv", np.c_[pulse[0], pulse[1]], delimiter=",",
                        header="t_s,acceleration_m_s2", comments="")
         _stage_rendered(stage, doc, pngs)
+        from ..viewer import write_view
+
+        write_view(sr.result, _view_model(sr, model), stage / "view.html", environment=sr.environment,
+                   title=f"{doc['scenario']}: HBE-Sym")
         _install(out, stage)
     finally:
         shutil.rmtree(stage, ignore_errors=True)

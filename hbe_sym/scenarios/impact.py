@@ -56,12 +56,13 @@ class ScenarioResult:
     #: the subject the run used: height, mass, sex, weight_N
     subject: dict = field(default_factory=dict)
 
-    def save(self, out, overwrite: bool = False, build: dict | None = None):
-        """Write the run, the report, the figures and ``report.html`` into the folder ``out``
-        (:func:`hbe_sym.report.write`); returns the page's path."""
+    def save(self, out, overwrite: bool = False, build: dict | None = None, model=None):
+        """Write the run, the report, the figures, ``report.html`` and ``view.html`` into the
+        folder ``out`` (:func:`hbe_sym.report.write`; ``model``: the model the run used, for the
+        viewer); returns the page's path."""
         from ..report import write
 
-        return write(self, out, overwrite=overwrite, build=build)
+        return write(self, out, overwrite=overwrite, build=build, model=model)
 
 
 def pulse_table(shape, peak: float, duration: float, start: float, total: float, samples: int = 4001):

@@ -391,6 +391,16 @@ class Result:
             return a.reshape(T, -1), [(p, c) for p in names for c in FORCE_AXES]
         raise ValueError(what)  # pragma: no cover
 
+    # -- the viewer -------------------------------------------------------------------------------
+    def view(self, path="view.html", model=None, **kw):
+        """Write the run's viewer page (one self-contained HTML file animating the body; docs/viewer.md)
+        to ``path`` and return its path: :func:`hbe_sym.viewer.write_view` with ``model`` the
+        CompiledModel, Model or Subject the run used (None: the default subject) and its options
+        (``environment``, ``force_scale``, ``title``, ``every``, ``play``)."""
+        from ..viewer import write_view
+
+        return write_view(self, model, path, **kw)
+
     # -- files ------------------------------------------------------------------------------------
     def save(self, path, overwrite: bool = False, compress: bool = False) -> None:
         """Write the ``hbe-sym-result`` v1 archive (module docstring) to ``path``, used as given.

@@ -292,7 +292,8 @@ def write_view(result, model: Any = None, path: Any = "view.html", *, environmen
     reach = max(float(np.max(hi - lo)), 0.5)
     eye = target + 1.25 * reach * np.array([0.80, 0.55, 0.22]) / np.linalg.norm([0.80, 0.55, 0.22])
     data = {"t0": float(t[0]), "t1": float(t[-1]), "records": int(len(t)), "camera": {"eye": eye.tolist(),
-            "target": target.tolist()}, "bodies": list(m.body_names), "arrows": drawn, "force_scale": scale}
+            "target": target.tolist()}, "bodies": list(m.body_names), "arrows": drawn, "force_scale": scale,
+            "planes": len(env.get("planes") or []), "belts": len(env.get("belts") or []), "play": bool(play)}
     legend = [f"{m.name}: {len(t)} records, t = {t[0]:.3f} .. {t[-1]:.3f} s"]
     if drawn:
         legend.append(f"arrows: contact forces (green), belt forces (orange); 1 m = {scale:.4g} N")

@@ -185,6 +185,8 @@ _DRIVER = """
   var anim = viewer.animator, hud = document.getElementById("hbe-hud-time");
   function seek(t) {
     var x = Math.max(0, Math.min(anim.duration, t - data.t0));
+    // the clips must be running for the mixer to apply a time; the clock stays stopped
+    anim.play();
     anim.pause();
     anim.seek(x);
     anim.display_progress(x);
@@ -202,6 +204,7 @@ _DRIVER = """
     });
     viewer.set_dirty();
   }
+  if (!data.play) seek(data.t0);
   fromHash();
   window.addEventListener("hashchange", fromHash);
   window.addEventListener("keydown", function (e) {

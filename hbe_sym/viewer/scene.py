@@ -148,8 +148,8 @@ def segments(model: Model, sites: dict | None = None) -> list:
     A body's capsules run from its joint to each child's joint; a body without children runs to
     its farthest contact site (or twice its centre of mass). Cross-sections come from what the
     model knows of the segment: a body with contact spheres (``sites``: ``contact_sites(model)``)
-    whose capsule is longer than it is wide takes the envelope of its spheres about the capsule's
-    axis (the farthest sphere surface); every other body (the spine's slices, the neck, the
+    whose capsule is longer than it is wide, or that ends the chain (head, hands), takes the
+    envelope of its spheres about the capsule's axis (the farthest sphere surface); every other body (the spine's slices, the neck, the
     clavicles) takes the section of its equivalent inertia ellipsoid across the capsule.
     """
     sites = sites or {}
@@ -160,7 +160,8 @@ def segments(model: Model, sites: dict | None = None) -> list:
     out = []
     for i in range(model.nbody):
         ends = [np.asarray(model.joint_pos[c], float) for c in range(model.nbody) if int(model.body_parent[c]) == i]
-        if not ends:
+        leaf = not ends
+        if leaf:
             own = spheres.get(i, [])
             if own:
                 ends = [max((p for p, _ in own), key=np.linalg.norm)]
@@ -180,8 +181,9 @@ def segments(model: Model, sites: dict | None = None) -> list:
             axes = W.T @ P
             radii = np.sqrt(np.clip(lam, 0.0, None))
             own = [(p, r) for p, r in spheres.get(i, []) if r > 0]
-            if own and L > max(radii):
-                env = max(np.linalg.norm(p - (p @ u) * u) + r for p, r in own)
+            if own and (L > max(radii) or leaf):
+                # the capsule: the points within its radius of the segment
+                env = max(np.linalg.norm(p - np.clip(p @ u, 0.0, L) * u) + r for p, r in own)
                 radii = np.array([env, env])
             radii = np.clip(np.maximum(radii, 0.04 * L), *RADIUS_RANGE)
             out.append(Segment(i, np.zeros(3), end, (float(radii[0]), float(radii[1])), axes))
