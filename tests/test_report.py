@@ -132,6 +132,12 @@ def test_cli_run_and_report(full_body, tmp_path, capsys):
     doc = json.loads((out / "report.json").read_text())
     assert doc["options"]["peak_g"] == 8.0 and doc["options"]["run_time"] == 0.01
     assert math.isclose(doc["report"]["DRI"], 8.0 * 1.4857, rel_tol=2e-3)
+    # the viewer page: the seat's patches and the harness's belts are drawn, the belts pull
+    assert f"viewer: {out / 'view.html'}" in text
+    view = (out / "view.html").read_text()
+    data = json.loads(re.search(r'id="hbe-view-data">(.*?)</script>', view, re.S).group(1))
+    assert data["planes"] >= 3 and data["belts"] >= 1 and data["arrows"] > 0
+    assert data["records"] == len(Result.load(out / "result.npz"))
     # the same folder again is refused, and nothing changes
     before = (out / "report.json").read_bytes()
     assert cli.main(["run", "ejection", "--run-time", "0.01", "--out", str(out)]) == 2
