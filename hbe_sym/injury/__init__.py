@@ -13,13 +13,13 @@ accelerations at CFC 1000 first).
 """
 
 from ._common import G, HICResult, NijResult, Peak
-from .body import SPINE_LEVELS, proper_acceleration, spine_compression, upper_neck
+from .body import SPINE_LEVELS, proper_acceleration, spine_compression, spine_loads, upper_neck
 from .chest import CHEST_3MS_LIMIT, chest_3ms, viscous_criterion
 from .filters import J211_CORRIDOR, cfc, cfc_coefficients, cfc_response_db, j211_corridor_db
 from .head import BRIC_CRITICAL, bric, hic, hic15, hic36, hic_ais3_risk
 from .covariant import CovariantJolt, covariant_jolt, generalized_joint_forces
 from .jolt import JoltPeak, jolt_peaks, wrench_rate
-from .neck import NIJ_DUMMIES, neck_axial_peaks, nij, nij_ais3_risk
+from .neck import NIJ_DUMMIES, neck_axial_peaks, nij, nij_ais3_risk, nij_history
 from .spine import (
     DRI_OMEGA,
     DRI_ZETA,
@@ -34,6 +34,7 @@ from .spine import (
 __all__ = [
     "G",
     "spine_compression",
+    "spine_loads",
     "upper_neck",
     "proper_acceleration",
     "SPINE_LEVELS",
@@ -51,6 +52,7 @@ __all__ = [
     "BRIC_CRITICAL",
     "nij",
     "nij_ais3_risk",
+    "nij_history",
     "neck_axial_peaks",
     "NijResult",
     "NIJ_DUMMIES",

@@ -26,7 +26,7 @@ import numpy as np
 
 from .neck import NIJ_DUMMIES
 
-__all__ = ["spine_compression", "upper_neck", "proper_acceleration", "SPINE_LEVELS"]
+__all__ = ["spine_compression", "spine_loads", "upper_neck", "proper_acceleration", "SPINE_LEVELS"]
 
 #: the spinal joints of the default skeleton, caudal to cranial (without the coccyx)
 SPINE_LEVELS = ("L5_S1", "L4_L5", "L3_L4", "L2_L3", "L1_L2", "T12_L1", "T11_T12", "T10_T11", "T9_T10", "T8_T9",
@@ -48,6 +48,20 @@ def spine_compression(result, levels=None) -> dict:
     """{level: (T,) N} the axial force at each spinal level, compression positive."""
     levels = [lv for lv in SPINE_LEVELS if lv in result.joint_names] if levels is None else list(levels)
     return {lv: np.asarray(result.joint_wrench[:, _joint(result, lv), 2]) for lv in levels}
+
+
+def spine_loads(result, levels=None) -> dict:
+    """{level: {"compression", "shear", "moment", "torsion"}} each (T,) at each spinal level, on
+    the upper vertebra in the joint's axes: compression ``fz`` (N, positive), shear the
+    resultant of ``fx`` and ``fy`` (N), moment the resultant bending moment of ``mx`` and ``my``
+    (N m), torsion ``mz`` (N m, about the column's axis)."""
+    levels = [lv for lv in SPINE_LEVELS if lv in result.joint_names] if levels is None else list(levels)
+    out = {}
+    for lv in levels:
+        w = np.asarray(result.joint_wrench[:, _joint(result, lv)])
+        out[lv] = {"compression": w[:, 2], "shear": np.hypot(w[:, 0], w[:, 1]),
+                   "moment": np.hypot(w[:, 3], w[:, 4]), "torsion": w[:, 5]}
+    return out
 
 
 def upper_neck(result, joint: str = "C0_C1", dummy: str = "hybrid3-50m") -> dict:

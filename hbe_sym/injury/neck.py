@@ -35,7 +35,7 @@ import numpy as np
 from ._common import NijResult, Peak, option, series, time_axis
 from .filters import cfc as cfc_filter
 
-__all__ = ["nij", "neck_axial_peaks", "nij_ais3_risk", "NIJ_DUMMIES"]
+__all__ = ["nij", "nij_history", "neck_axial_peaks", "nij_ais3_risk", "NIJ_DUMMIES"]
 
 # dummy: (Fzc tension N, Fzc compression N, Myc flexion N m, Myc extension N m, D m,
 #         peak tension limit N, peak compression limit N)
@@ -53,6 +53,28 @@ MODES = ("NTE", "NTF", "NCE", "NCF")
 
 def _filtered(t, x, cfc):
     return x if cfc is None else cfc_filter(t, x, cfc)
+
+
+def _nij_curve(t, fx, fz, my, dummy, cfc):
+    # the instantaneous Nij of the mode that holds, and the mode's (tension, flexion) flags
+    dummy = option(dummy, NIJ_DUMMIES, "dummy")
+    fx = series(fx, t.size, "fx")
+    fz = series(fz, t.size, "fz")
+    my = series(my, t.size, "my")
+    fzc_t, fzc_c, myc_f, myc_e, d = NIJ_DUMMIES[dummy][:5]
+    # filter, then transfer the moment to the occipital condyles
+    fx, fz, my = (_filtered(t, x, cfc) for x in (fx, fz, my))
+    moc = my - d * fx
+    tension, flexion = fz >= 0.0, moc >= 0.0
+    value = np.abs(fz) / np.where(tension, fzc_t, fzc_c) + np.abs(moc) / np.where(flexion, myc_f, myc_e)
+    return value, tension, flexion
+
+
+def nij_history(t, fx, fz, my, dummy: str = "hybrid3-50m", cfc: float | None = 600) -> np.ndarray:
+    """(T,) the Nij of the loading mode that holds at each sample (the curve :func:`nij` takes
+    the peak of); the arguments as for :func:`nij`."""
+    t = time_axis(t, "t")
+    return _nij_curve(t, fx, fz, my, dummy, cfc)[0]
 
 
 def nij(t, fx, fz, my, dummy: str = "hybrid3-50m", cfc: float | None = 600) -> NijResult:
@@ -77,17 +99,8 @@ def nij(t, fx, fz, my, dummy: str = "hybrid3-50m", cfc: float | None = 600) -> N
     NijResult
         ``(value, mode, time)`` of the largest Nij, plus ``.modes``, the peak of each mode.
     """
-    dummy = option(dummy, NIJ_DUMMIES, "dummy")
     t = time_axis(t, "t")
-    fx = series(fx, t.size, "fx")
-    fz = series(fz, t.size, "fz")
-    my = series(my, t.size, "my")
-    fzc_t, fzc_c, myc_f, myc_e, d = NIJ_DUMMIES[dummy][:5]
-    # filter, then transfer the moment to the occipital condyles
-    fx, fz, my = (_filtered(t, x, cfc) for x in (fx, fz, my))
-    moc = my - d * fx
-    tension, flexion = fz >= 0.0, moc >= 0.0
-    value = np.abs(fz) / np.where(tension, fzc_t, fzc_c) + np.abs(moc) / np.where(flexion, myc_f, myc_e)
+    value, tension, flexion = _nij_curve(t, fx, fz, my, dummy, cfc)
     # per-mode peaks (a mode that never occurs peaks at 0)
     masks = {
         "NTE": tension & ~flexion,
