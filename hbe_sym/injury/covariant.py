@@ -54,26 +54,24 @@ def _coords(model):
     return np.array([[names.get(f"{j}_{c}", -1) for c in _AXES] for j in model.joint_names])
 
 
-def _functions(model):
-    """CasADi functions: per joint ``(q6, f, q6dot, fdot) -> (F, Fdot)``, and the connection term
-    ``(q, qdot, w) -> Γ(qdot, ·)ᵀ w``; cached per model."""
-    if model in _CACHE:
-        return _CACHE[model]
+def _joint_functions(model) -> list:
+    """Per joint, the CasADi function ``(q6, f, q6dot, fdot) -> (F, Fdot)``; cached per model."""
+    cache = _CACHE.setdefault(model, {})
+    if "joint" in cache:
+        return cache["joint"]
     import casadi as ca
 
     from ..backend import get_backend
-    from ..derive import rnea
     from ..derive.joint import calc
 
     bk = get_backend("casadi")
-    sel = [0.0] * model.nbody
     joint = []
     for i in range(model.nbody):
         q6, f, qd6, fd = (ca.SX.sym(n, 6) for n in ("q6", "f", "qd6", "fd"))
         seq = model.joint_sequence[i]
         mask = [bool(x) for x in model.joint_dofmask[i]]
         jd = calc(bk, [q6[k] for k in range(6)], [0.0] * 6, mask, [0.0] * 3,
-                  [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]], seq, None, sel[i])
+                  [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]], seq, None, 0.0)
         A = ca.SX(3, 3)
         for r in range(3):
             for c in range(3):
@@ -85,6 +83,21 @@ def _functions(model):
         F = ca.vertcat(*[next(free) if mask[k] else ca.SX(0) for k in range(6)])
         Fdot = ca.jtimes(F, ca.vertcat(q6, f), ca.vertcat(qd6, fd))
         joint.append(ca.Function(f"F_{i}", [q6, f, qd6, fd], [F, Fdot]))
+    cache["joint"] = joint
+    return joint
+
+
+def _connection_function(model):
+    """The connection term ``(q, qdot, w) -> Γ(qdot, ·)ᵀ w`` as a CasADi function; cached per model."""
+    cache = _CACHE.setdefault(model, {})
+    if "connection" in cache:
+        return cache["connection"]
+    import casadi as ca
+
+    from ..backend import get_backend
+    from ..derive import rnea
+
+    bk = get_backend("casadi")
     # M(q) x as the RNEA without velocity or gravity; its derivatives give the contraction
     n = model.nv
     q, qd, w = (ca.SX.sym(s, n) for s in ("q", "qd", "w"))
@@ -96,15 +109,48 @@ def _functions(model):
 
     Mw, Mqd = Mx(w), Mx(qd)
     term = 0.5 * (ca.jtimes(Mw, q, qd) + ca.gradient(ca.dot(w, Mqd), q) - ca.jtimes(Mqd, q, w))
-    conn = ca.Function("connection", [q, qd, w], [term])
-    _CACHE[model] = (joint, conn)
-    return joint, conn
+    cache["connection"] = ca.Function("connection", [q, qd, w], [term])
+    return cache["connection"]
+
+
+def _check_result(model, result, what: str) -> None:
+    if tuple(result.joint_names) != tuple(model.joint_names):
+        raise ValueError(f"{what}: the result's joints are not the model's")
+    charts = getattr(result, "charts", None)
+    if charts is not None and np.size(charts) and np.any(np.asarray(charts) != 0):
+        # the joints' functions are built in each joint's first chart
+        raise ValueError(f"{what}: records in a joint's second chart are not supported yet "
+                         "(convert them with Result.in_chart(0) first)")
+
+
+def _joint_forces(model, result, jolt) -> tuple:
+    """(F, Fdot), (T, njoint, 6) each, from the recorded wrenches and ``jolt`` (their rates)."""
+    joint = _joint_functions(model)
+    idx = _coords(model)
+    T, nj = len(result.t), model.nbody
+    # the joint slots' coordinates and rates (zero where locked)
+    q6 = np.zeros((T, nj, 6))
+    v6 = np.zeros((T, nj, 6))
+    on = idx >= 0
+    q6[:, on] = np.asarray(result.q)[:, idx[on]]
+    v6[:, on] = np.asarray(result.v)[:, idx[on]]
+    f = np.asarray(result.joint_wrench)
+    F, Fd = np.zeros((T, nj, 6)), np.zeros((T, nj, 6))
+    for i in range(nj):
+        # one joint over every record at once
+        fn = joint[i].map(T)
+        a, b = fn(q6[:, i].T, f[:, i].T, v6[:, i].T, jolt[:, i].T)
+        F[:, i], Fd[:, i] = np.asarray(a).T, np.asarray(b).T
+    return F, Fd
 
 
 def generalized_joint_forces(model, result) -> np.ndarray:
     """(T, njoint, 6) the generalized force each joint transmits, in its coordinates
-    (S̃ᵀ f of the recorded ``joint_wrench``)."""
-    return covariant_jolt(model, result, connection=False).force
+    (S̃ᵀ f of the recorded ``joint_wrench``; zero in a joint's locked slots). ``model``: the
+    Model (or CompiledModel) the run used; the jolt need not have been recorded."""
+    model = getattr(model, "model", model)
+    _check_result(model, result, "generalized_joint_forces")
+    return _joint_forces(model, result, np.zeros_like(np.asarray(result.joint_wrench)))[0]
 
 
 def covariant_jolt(cm, result, connection: bool = True) -> CovariantJolt:
@@ -121,29 +167,12 @@ def covariant_jolt(cm, result, connection: bool = True) -> CovariantJolt:
     model = getattr(cm, "model", cm)
     if not np.size(result.joint_jolt):
         raise ValueError("covariant_jolt: the run did not record the jolt; run with record_jolt=True")
-    if tuple(result.joint_names) != tuple(model.joint_names):
-        raise ValueError("covariant_jolt: the result's joints are not the model's")
-    charts = getattr(result, "charts", None)
-    if charts is not None and np.size(charts) and np.any(np.asarray(charts) != 0):
-        # the joints' functions are built in each joint's first chart
-        raise ValueError("covariant_jolt: records in a joint's second chart are not supported yet")
-    joint, conn = _functions(model)
+    _check_result(model, result, "covariant_jolt")
+    F, Fd = _joint_forces(model, result, np.asarray(result.joint_jolt))
     idx = _coords(model)
-    T, nj = len(result.t), model.nbody
-    # the joint slots' coordinates and rates (zero where locked)
-    q6 = np.zeros((T, nj, 6))
-    v6 = np.zeros((T, nj, 6))
     on = idx >= 0
-    q6[:, on] = np.asarray(result.q)[:, idx[on]]
-    v6[:, on] = np.asarray(result.v)[:, idx[on]]
+    T, nj = len(result.t), model.nbody
     q, v = np.asarray(result.q), np.asarray(result.v)
-    f, fd = np.asarray(result.joint_wrench), np.asarray(result.joint_jolt)
-    F, Fd = np.zeros((T, nj, 6)), np.zeros((T, nj, 6))
-    for i in range(nj):
-        # one joint over every record at once
-        fn = joint[i].map(T)
-        a, b = fn(q6[:, i].T, f[:, i].T, v6[:, i].T, fd[:, i].T)
-        F[:, i], Fd[:, i] = np.asarray(a).T, np.asarray(b).T
     C = np.zeros((T, nj, 6))
     if connection:
         if not hasattr(cm, "forward_dynamics"):
@@ -153,6 +182,6 @@ def covariant_jolt(cm, result, connection: bool = True) -> CovariantJolt:
         # w = M(q)^-1 F by the compiled articulated-body algorithm at rest (gravity cancelled),
         # a batch over the records, O(n) each
         w = cm.forward_dynamics(q, np.zeros_like(v), tau + cm.gravity_forces(q))
-        c = np.asarray(conn.map(T)(q.T, v.T, w.T)).T
+        c = np.asarray(_connection_function(model).map(T)(q.T, v.T, w.T)).T
         C[:, on] = c[:, idx[on]]
     return CovariantJolt(force=F, plain=Fd, connection=C, covariant=Fd - C, joint_names=tuple(model.joint_names))

@@ -322,6 +322,59 @@ class Result:
                 lines.append("  " + shown)
         return "\n".join(lines)
 
+    # -- plots ------------------------------------------------------------------------------------
+    def plot(self, what: str = "angles", joints=None, levels=None, points=None, pulse=None,
+             body_weight: float | None = None, ax=None):
+        """A matplotlib figure of the run for a quick look (no pyplot, no display: a notebook
+        shows the returned Figure; save it with ``fig.savefig(path)``).
+
+        Parameters
+        ----------
+        what : ``"angles"`` / ``"rates"`` (joint angles in deg, rates in deg/s, of ``joints``:
+            joint names, giving their rotations, or coordinate names; translations in mm),
+            ``"reactions"`` (the reaction force from each surface: feet, seat pan, backrest,
+            headrest, the rest, or of the named ``points``), ``"spine"`` (compression, shear and
+            bending moment per level of ``levels``), ``"jolts"`` (the SE(3)-jolt's magnitudes
+            per joint of ``joints``; runs with ``record_jolt=True``), ``"energy"`` (the energy
+            balance), or an injury criterion: ``"HIC15"``, ``"HIC36"``, ``"Nij"``, ``"neck"``,
+            ``"lumbar"``, ``"DRI"`` (its curve with the threshold, and the published risk curve
+            with the run's value; ``"DRI"`` needs ``pulse=(t, a)``, the seat's acceleration
+            along the spine, m/s²).
+        body_weight : N; reaction forces in body weights instead of kN.
+        ax : a matplotlib Axes to draw into (or a sequence of as many as the figure has panels).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        The figures are those of the scenario reports (:mod:`hbe_sym.report.figures`).
+        """
+        from ..report import figures as F
+
+        plots = {
+            "angles": lambda: F.joint_coordinates(self, joints, rates=False, ax=ax),
+            "rates": lambda: F.joint_coordinates(self, joints, rates=True, ax=ax),
+            "reactions": lambda: F.reaction_forces(self, points, body_weight, ax=ax),
+            "spine": lambda: F.spine_loads(self, levels, ax=ax),
+            "jolts": lambda: F.joint_jolts(self, joints, ax=ax),
+            "energy": lambda: F.energy_balance(self, ax=ax),
+        }
+        plots.update({c: (lambda c=c: F.criterion(self, c, pulse=pulse, ax=ax)) for c in F.CRITERIA})
+        if what not in plots:
+            raise ValueError(f"Result.plot: what = {what!r}; expected one of {', '.join(plots)}")
+        if not len(self):
+            raise ValueError("Result.plot: the run has no samples")
+        fig = plots[what]()
+        if fig is None:
+            need = {"reactions": "contact forces (a run with contact points)",
+                    "jolts": "the SE(3)-jolt (Simulator.run(record_jolt=True))",
+                    "HIC15": "the head's acceleration (a body named 'head')",
+                    "HIC36": "the head's acceleration (a body named 'head')",
+                    "spine": "spinal joints", "lumbar": "lumbar joints",
+                    "Nij": "the upper neck (joint C0_C1)", "neck": "the upper neck (joint C0_C1)"}
+            raise ValueError(f"Result.plot({what!r}): the run has no {need.get(what, 'such channel')}")
+        return fig
+
     # -- tables -----------------------------------------------------------------------------------
     def _labels(self, names, n, stem):
         return list(names) if len(names) == n else [f"{stem}{i}" for i in range(n)]
@@ -390,6 +443,38 @@ class Result:
             names = self._labels(self.point_names, a.shape[1], "point")
             return a.reshape(T, -1), [(p, c) for p in names for c in FORCE_AXES]
         raise ValueError(what)  # pragma: no cover
+
+    # -- files others read -------------------------------------------------------------------------
+    def to_csv(self, path, what: str = "coordinates", model=None, degrees: bool = False,
+               overwrite: bool = False):
+        """Write one quantity as CSV (``time,<columns>``, SI; rotations in degrees with
+        ``degrees=True``); returns the path.
+
+        ``what``: ``"coordinates"``, ``"speeds"``, ``"states"`` (both), ``"generalized_forces"``
+        (needs ``model=``, the model the run used), ``"joint_wrenches"``, ``"contact_forces"``;
+        the columns are named as in the OpenSim files (:mod:`hbe_sym.io.storage`).
+        """
+        from ..io.storage import write_csv
+
+        return write_csv(path, self, what, model=model, degrees=degrees, overwrite=overwrite)
+
+    def to_sto(self, path, what: str = "coordinates", model=None, overwrite: bool = False):
+        """Write one quantity in OpenSim's storage format, rotations in radians
+        (``inDegrees=no``, as OpenSim 4's states files); ``what`` as for :meth:`to_csv`, the
+        columns named after the model's coordinates, joints and points (:mod:`hbe_sym.io.storage`).
+        Returns the path."""
+        from ..io.storage import write_storage
+
+        return write_storage(path, self, what, model=model, degrees=False, overwrite=overwrite)
+
+    def to_mot(self, path, what: str = "coordinates", model=None, overwrite: bool = False):
+        """Write one quantity as an OpenSim motion file: the storage format with rotations (and
+        their rates) in degrees (``inDegrees=yes``, as OpenSim's Inverse Kinematics tool writes
+        motions and its GUI loads them), translations in m; ``what`` as for :meth:`to_csv`.
+        Returns the path."""
+        from ..io.storage import write_storage
+
+        return write_storage(path, self, what, model=model, degrees=True, overwrite=overwrite)
 
     # -- files ------------------------------------------------------------------------------------
     def save(self, path, overwrite: bool = False, compress: bool = False) -> None:
