@@ -7,6 +7,7 @@
     hbe run --list
     hbe run SCENARIO [--subject FILE | --height H --mass M --sex S] [--OPTION VALUE ...] --out DIR [--overwrite]
     hbe report DIR
+    hbe export-result (DIR | result.npz) --format csv|sto|mot [--what Q ...] [--out DIR] [--subject FILE] [--overwrite]
 """
 
 from __future__ import annotations
@@ -334,6 +335,54 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_export_result(args) -> int:
+    """``hbe export-result``: a saved run's quantities as CSV or OpenSim storage files."""
+    from .io.storage import QUANTITIES
+    from .sim import Result
+    from .sim.result import ResultFormatError
+
+    src = Path(args.result)
+    # a folder written by hbe run holds result.npz; a streamed run's folder is the result itself
+    path = src / "result.npz" if src.is_dir() and (src / "result.npz").is_file() else src
+    try:
+        res = Result.load(path)
+    except (ResultFormatError, FileNotFoundError) as e:
+        print(f"hbe export-result: {e}", file=sys.stderr)
+        return 2
+    what = list(QUANTITIES) if not args.what or "all" in args.what else list(dict.fromkeys(args.what))
+    out = Path(args.out) if args.out else (src if src.is_dir() else src.parent)
+    out.mkdir(parents=True, exist_ok=True)
+    targets = {w: out / f"{w}.{args.format}" for w in what}
+    taken = [str(p) for p in targets.values() if p.exists()]
+    if taken and not args.overwrite:
+        print(f"hbe export-result: {', '.join(taken)} exist(s); pass --overwrite or choose another --out",
+              file=sys.stderr)
+        return 2
+    model = None
+    if "generalized_forces" in what:
+        import hbe_sym
+
+        model = hbe_sym.load_model(args.subject)
+        if tuple(model.coordinate_names) != tuple(res.coordinate_names):
+            print(f"hbe export-result: the model of {args.subject or 'the default subject'} does not have the run's "
+                  f"coordinates ({model.nq} against {len(res.coordinate_names)}); give the run's --subject, or leave "
+                  "generalized_forces out of --what", file=sys.stderr)
+            return 2
+    for w, p in targets.items():
+        try:
+            if args.format == "csv":
+                res.to_csv(p, w, model=model, overwrite=args.overwrite)
+            elif args.format == "sto":
+                res.to_sto(p, w, model=model, overwrite=args.overwrite)
+            else:
+                res.to_mot(p, w, model=model, overwrite=args.overwrite)
+        except ValueError as e:
+            print(f"hbe export-result: {w}: {e}", file=sys.stderr)
+            return 2
+        print(f"wrote {p}")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="hbe", description="HBE-Sym: human biodynamics model compiler")
@@ -369,6 +418,22 @@ def main(argv=None) -> int:
     rep = sub.add_parser("report", help="re-render report.html and the figures of a scenario output folder")
     rep.add_argument("folder")
     rep.set_defaults(func=cmd_report)
+    from .io.storage import QUANTITIES
+
+    x = sub.add_parser("export-result", help="write a saved run's coordinates, speeds, generalized forces, joint "
+                                              "wrenches and contact forces as CSV or OpenSim .sto / .mot files",
+                       description="Write a saved run (a folder written by hbe run, a result.npz, or a streamed "
+                                   "run's folder) as files other tools read: one file per quantity, <what>.<format>. "
+                                   ".mot: rotations in degrees (inDegrees=yes, as OpenSim's motions); .sto: radians "
+                                   "(inDegrees=no, as OpenSim 4's states); csv: SI, radians.")
+    x.add_argument("result", help="a folder written by hbe run, a result.npz, or a streamed run's folder")
+    x.add_argument("--format", required=True, choices=("csv", "sto", "mot"))
+    x.add_argument("--what", nargs="+", choices=QUANTITIES + ("all",), default=None,
+                   help="the quantities (default: all)")
+    x.add_argument("--out", help="the folder for the files (default: the result's folder)")
+    x.add_argument("--subject", help="the run's subject .toml, for the generalized forces (default: the default subject)")
+    x.add_argument("--overwrite", action="store_true", help="replace files of an earlier export")
+    x.set_defaults(func=cmd_export_result)
     args = ap.parse_args(argv)
     return args.func(args)
 

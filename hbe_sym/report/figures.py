@@ -365,8 +365,10 @@ def _risk_panel(ax, risk, value: float, key: str, xmax: float, what: str, source
     # the risk curve over the criterion's values, its limit, and the run's value and risk
     lim = LIMITS[key].limit
     x = np.linspace(0.0, xmax, 400)
-    ax.plot(x, risk(x) * 100.0, color="k", lw=1.0, label=f"risk of {what} ({source})")
-    ax.axvline(lim, color="tab:red", ls="--", lw=1.0, label=f"limit {lim:.3g}")
+    with np.errstate(over="ignore"):
+        curve = risk(x)
+    ax.plot(x, curve * 100.0, color="k", lw=1.0, label=f"risk of {what} ({source})")
+    ax.axvline(lim, color="tab:red", ls="--", lw=1.0, label=f"limit {lim:g}")
     p = float(risk(value))
     ax.plot([value], [p * 100.0], "o", color="tab:blue", label=f"this run: {value:.3g}, risk {p * 100:.1f} %")
     ax.set(xlabel=LIMITS[key].label, ylabel="risk (%)", ylim=(0, 100))
