@@ -174,7 +174,8 @@ def hic_ais3_risk(hic_value, form: str = "hic15") -> np.ndarray | float:
     h = np.asarray(hic_value, dtype=float)
     if not np.all(np.isfinite(h)) or np.any(h < 0.0):
         raise ValueError(f"hic_value must be finite and >= 0, got {hic_value!r}")
-    with np.errstate(divide="ignore"):
+    # exp overflows to inf for HIC near 0: the risk is then 0, as written
+    with np.errstate(divide="ignore", over="ignore"):
         if form == "hic15":
             p = ndtr((np.log(h) - 7.45231) / 0.73998)
         else:
