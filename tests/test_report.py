@@ -47,7 +47,10 @@ def test_write_folder(short_ejection, full_body, tmp_path):
     np.testing.assert_allclose(tab[:, 1], short_ejection.pulse[1], rtol=1e-15)
     # each figure is a PNG
     figs = sorted((out / "figures").glob("*.png"))
-    assert {"head_acceleration", "upper_neck", "spine_compression", "energy_balance", "dri"} <= {f.stem for f in figs}
+    # the figures issue 12 lists: joint angles and rates, reaction forces, spine compression,
+    # shear and moment, jolts, the criteria's curves with their thresholds and risk
+    assert {"head_acceleration", "nij", "upper_neck", "spine_loads", "spine_peaks", "joint_jolts", "joint_angles",
+            "joint_rates", "reaction_forces", "energy_balance", "dri"} <= {f.stem for f in figs}
     for f in figs:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -23,7 +23,8 @@ G = injury.G
 #: levels drawn over time (the rest appear in the per-level peaks)
 SPINE_TRACES = ("L5_S1", "L3_L4", "L1_L2", "T12_L1", "T6_T7", "T1_T2", "C7_T1", "C0_C1")
 LUMBAR_LEVELS = ("L5_S1", "L4_L5", "L3_L4", "L2_L3", "L1_L2")
-#: the joints a scenario's report plots the angles and rates of (those the model has)
+#: the joints a scenario's report plots the angles and rates of (those the model has): their
+#: sagittal rotation (about the joint frame's y axis, pointing left: flexion / extension)
 MAIN_JOINTS = ("hip_r", "knee_r", "ankle_r", "L5_S1", "T12_L1", "C7_T1", "C0_C1", "glenohumeral_r", "elbow_r")
 #: the contact points of a seated or standing body, grouped by what they touch (point names
 #: of :mod:`hbe_sym.sim.environment`); the rest (belt points, other spheres) form "other"
@@ -215,7 +216,9 @@ def _coordinate_columns(res, joints) -> list:
     coordinate's name that coordinate (a translation must be named as a coordinate)."""
     names = list(res.coordinate_names)
     if joints is None:
-        joints = [j for j in MAIN_JOINTS if j in res.joint_names]
+        joints = [f"{j}_ry" for j in MAIN_JOINTS if f"{j}_ry" in names]
+        # a model without those joints: its first rotations
+        joints = joints or [c for c in names if c.rsplit("_", 1)[-1] in _ROTATIONS][:12]
     elif isinstance(joints, str):
         joints = [joints]
     cols = []
@@ -239,7 +242,7 @@ def joint_coordinates(res, joints=None, rates: bool = False, ax=None):
 
     ``joints``: joint names (each gives its rotational coordinates, e.g. ``"knee_r"``) or
     coordinate names (``"knee_r_ry"``; translations, ``"L5_S1_tz"``, are drawn in mm or mm/s
-    on a panel of their own); default :data:`MAIN_JOINTS`. A switching joint's angles are
+    on a panel of their own); default the flexion-extension (``_ry``) of :data:`MAIN_JOINTS`. A switching joint's angles are
     drawn in its first chart (:meth:`hbe_sym.sim.Result.in_chart`), so they run continuously.
     """
     cols = _coordinate_columns(res, joints)
@@ -257,7 +260,7 @@ def joint_coordinates(res, joints=None, rates: bool = False, ax=None):
         for k in ks:
             a.plot(res.t, conv(x[:, k]), lw=1.0, label=names[k])
         a.set(ylabel=unit)
-        a.legend(loc="upper right", fontsize=7, ncol=3)
+        a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 + len(ks) // 14)
         a.grid(alpha=0.3)
     axes[0].set_title("joint " + ("rates" if rates else "angles"))
     axes[-1].set_xlabel("time (s)")
@@ -323,7 +326,7 @@ def spine_loads(res, levels=None, ax=None):
     a1.set(ylabel="compression (kN)", title="spine per level: compression, shear, bending moment")
     a2.set(ylabel="shear (kN)")
     a3.set(ylabel="moment (N m)", xlabel="time (s)")
-    a1.legend(loc="upper right", fontsize=7, ncol=3)
+    a1.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     for a in (a1, a2, a3):
         a.grid(alpha=0.3)
     return fig
@@ -355,7 +358,7 @@ def joint_jolts(res, joints=None, ax=None):
         a2.plot(res.t, np.linalg.norm(jolt[:, k, :3], axis=1) * 1e-3, lw=1.0, label=j)
     a1.set(ylabel="kN m/s", title="SE(3)-jolt per joint: rotational (torque rate)")
     a2.set(ylabel="kN/s", xlabel="time (s)", title="translational (force rate)")
-    a1.legend(loc="upper right", fontsize=7, ncol=3)
+    a1.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     for a in (a1, a2):
         a.grid(alpha=0.3)
     return fig
