@@ -53,7 +53,7 @@ def opensim_read(paths, tmp_path) -> list:
     TimeSeriesTable and Storage read it, in a child process."""
     out = tmp_path / "opensim_read.npz"
     run = subprocess.run([sys.executable, "-c", _READER, json.dumps([str(p) for p in paths]), str(out)],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path)   # opensim.log lands there
     assert run.returncode == 0, run.stderr[-2000:]
     docs = json.loads(run.stdout.strip().splitlines()[-1])
     with np.load(out) as z:

@@ -8,6 +8,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+from dataclasses import replace  # noqa: E402
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
@@ -70,10 +72,19 @@ def test_reaction_forces_sum_the_points_of_each_surface(stand):
         stand.plot("reactions", points="l.hell")
 
 
+def scrambled(res, seed=0):
+    """The run with random joint wrenches and jolts: every component differs from every other,
+    so a plot that mixes them up shows."""
+    rng = np.random.default_rng(seed)
+    return replace(res, joint_wrench=rng.normal(size=res.joint_wrench.shape),
+                   joint_jolt=rng.normal(size=res.joint_jolt.shape))
+
+
 def test_spine_loads_and_the_lumbar_limit(stand):
-    fig = stand.plot("spine", levels=["L5_S1", "T12_L1"])
+    res = scrambled(stand)
+    fig = res.plot("spine", levels=["L5_S1", "T12_L1"])
     a1, a2, a3 = fig.axes
-    w = stand.joint_wrench[:, list(stand.joint_names).index("L5_S1")]
+    w = res.joint_wrench[:, list(res.joint_names).index("L5_S1")]
     np.testing.assert_allclose(lines(a1)["L5_S1"].get_ydata(), 1e-3 * w[:, 2], rtol=1e-15)
     np.testing.assert_allclose(lines(a2)["L5_S1"].get_ydata(), 1e-3 * np.hypot(w[:, 0], w[:, 1]), rtol=1e-15)
     np.testing.assert_allclose(lines(a3)["L5_S1"].get_ydata(), np.hypot(w[:, 3], w[:, 4]), rtol=1e-15)
@@ -83,9 +94,10 @@ def test_spine_loads_and_the_lumbar_limit(stand):
 
 
 def test_jolts_are_the_recorded_rates(stand):
-    fig = stand.plot("jolts", joints=["C0_C1"])
+    res = scrambled(stand)
+    fig = res.plot("jolts", joints=["C0_C1"])
     a1, a2 = fig.axes
-    j = stand.joint_jolt[:, list(stand.joint_names).index("C0_C1")]
+    j = res.joint_jolt[:, list(res.joint_names).index("C0_C1")]
     np.testing.assert_allclose(lines(a1)["C0_C1"].get_ydata(), 1e-3 * np.linalg.norm(j[:, 3:], axis=1), rtol=1e-15)
     np.testing.assert_allclose(lines(a2)["C0_C1"].get_ydata(), 1e-3 * np.linalg.norm(j[:, :3], axis=1), rtol=1e-15)
     no_jolt = stand.slice(0.0, 0.01)
