@@ -26,6 +26,13 @@ LAYERS = {
 }
 
 
+#: the upward imports allowed, each lazy inside one method, with its reason
+UPWARD = {
+    ("hbe_sym.sim.result", "hbe_sym.report.figures"):
+        "Result.plot, a notebook quick look, draws the report's own figures",
+}
+
+
 def _module_name(path: Path) -> str:
     rel = path.relative_to(ROOT).with_suffix("")
     parts = list(rel.parts)
@@ -89,7 +96,7 @@ def test_no_import_from_a_lower_layer_to_a_higher_one():
         for d in deps:
             if d == "hbe_sym" and mod.startswith("hbe_sym.cli"):
                 continue
-            if _layer(d) > _layer(mod):
+            if _layer(d) > _layer(mod) and (mod, d) not in UPWARD:
                 bad.append(f"{mod} (layer {_layer(mod)}) imports {d} (layer {_layer(d)})")
     assert not bad, "\n".join(sorted(bad))
 

@@ -13,7 +13,7 @@ import hbe_sym
 from hbe_sym.body.examples import random_tree
 from hbe_sym.derive.geometry import christoffel
 from hbe_sym.injury import covariant_jolt
-from hbe_sym.injury.covariant import _coords, _functions
+from hbe_sym.injury.covariant import _coords, _joint_functions
 from hbe_sym.sim import Simulator
 
 
@@ -84,7 +84,7 @@ def test_full_body_joint_forces_are_the_inverse_dynamics(full_body):
     # every chart of the default skeleton: S̃ᵀ f of the compiled joint wrench is the compiled
     # inverse dynamics with external forces at the joint's coordinates
     m = full_body.model
-    joint, _ = _functions(m)
+    joint = _joint_functions(m)
     idx = _coords(m)
     rng = np.random.default_rng(0)
     q, v, a = (rng.uniform(-0.4, 0.4, m.nv) for _ in range(3))

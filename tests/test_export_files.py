@@ -21,7 +21,8 @@ import pytest
 import hbe_sym
 from hbe_sym import cli
 from hbe_sym.body.examples import EXAMPLES
-from hbe_sym.io.storage import QUANTITIES, table
+from hbe_sym.io.storage import QUANTITIES
+from hbe_sym.sim.joint_forces import generalized_forces
 from hbe_sym.sim import Environment, Simulator
 
 # OpenSim's own readers are the oracle (a test dependency: pip install -e ".[test]")
@@ -87,7 +88,7 @@ def expected(res, what, cm, degrees):
         return res.joint_wrench.reshape(len(res), -1)
     if what == "contact_forces":
         return res.contact_force.reshape(len(res), -1)
-    return table(res, what, cm)[1]
+    return generalized_forces(cm, res)
 
 
 @pytest.fixture(scope="module")

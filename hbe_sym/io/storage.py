@@ -46,7 +46,7 @@ The joint wrench is the one :class:`hbe_sym.sim.Result` records: what the parent
 the child, at the child's origin, in the axes of the joint frame (the parent side of the joint,
 before the joint's rotation; docs/injury.md), so ``_in_<joint>`` names the joint frame, not a
 body. The generalized forces are that wrench projected on each joint's coordinates
-(:func:`hbe_sym.injury.generalized_joint_forces`): what an inverse dynamics gives at the
+(:func:`hbe_sym.sim.joint_forces.generalized_forces`): what an inverse dynamics gives at the
 coordinate, the net of every force the joint transmits. A switching joint's coordinates are
 written in its first chart (:meth:`hbe_sym.sim.Result.in_chart`), continuous over the run.
 """
@@ -87,10 +87,11 @@ def _first_chart(result):
     return replace(result, q=q, v=v, charts=np.zeros_like(np.asarray(result.charts)))
 
 
-def table(result, what: str = "coordinates", model=None, degrees: bool = False) -> tuple:
+def table(result, what: str = "coordinates", degrees: bool = False, generalized_forces=None) -> tuple:
     """``(labels, data)`` of one quantity of a run: the column labels (time excluded) and the
     (T, ncol) values (module docstring). ``degrees``: rotations (and their rates) in degrees.
-    ``model``: the Model or CompiledModel the run used, needed for ``"generalized_forces"``."""
+    ``generalized_forces``: the (T, nv) generalized forces, for ``"generalized_forces"``
+    (:func:`hbe_sym.sim.joint_forces.generalized_forces`; ``Result.to_sto`` computes them)."""
     if what not in QUANTITIES:
         raise ValueError(f"what = {what!r}: expected one of {', '.join(QUANTITIES)}")
     res = _first_chart(result)
@@ -107,20 +108,12 @@ def table(result, what: str = "coordinates", model=None, degrees: bool = False) 
         labels += [f"/jointset/{_joint_of(n)}/{n}/speed" for n in names]
         return labels, np.hstack([q, v])
     if what == "generalized_forces":
-        if model is None:
-            raise ValueError("what = 'generalized_forces' needs the model the run used: pass model=<the "
-                             "CompiledModel or Model> (hbe export-result: --subject, default the default subject)")
-        from ..injury.covariant import _coords, generalized_joint_forces
-
-        m = getattr(model, "model", model)
-        if tuple(m.coordinate_names) != tuple(res.coordinate_names):
-            raise ValueError(f"model {m.name!r}: its coordinates are not the run's ({m.nq} against "
-                             f"{len(res.coordinate_names)}); pass the model the run used")
-        F = generalized_joint_forces(m, res)
-        idx = _coords(m)
-        tau = np.zeros((len(res), m.nv))
-        on = idx >= 0
-        tau[:, idx[on]] = F[:, on]
+        tau = None if generalized_forces is None else np.asarray(generalized_forces, float)
+        if tau is None or tau.shape != (len(res), len(names)):
+            raise ValueError("what = 'generalized_forces' needs the (T, nv) generalized forces "
+                             + ("" if tau is None else f"(got shape {tau.shape}, expected {(len(res), len(names))}) ")
+                             + "; Result.to_sto/to_mot/to_csv compute them: pass model=<the CompiledModel or Model "
+                               "the run used>")
         return [f"{n}_moment" if r else f"{n}_force" for n, r in zip(names, rot)], tau
     if what == "joint_wrenches":
         w = np.asarray(res.joint_wrench, float)
@@ -158,11 +151,12 @@ def _rows(f, t, data, sep: str) -> None:
     np.savetxt(f, np.column_stack([np.asarray(t, float), data]), fmt="%.17g", delimiter=sep)
 
 
-def write_csv(path, result, what: str = "coordinates", model=None, degrees: bool = False,
-              overwrite: bool = False) -> Path:
+def write_csv(path, result, what: str = "coordinates", degrees: bool = False, overwrite: bool = False,
+              generalized_forces=None) -> Path:
     """One quantity of a run as CSV: a header line ``time,<labels>``, then one row per sample
-    (SI units; rotations in degrees with ``degrees=True``). Returns the path."""
-    labels, data = table(result, what, model, degrees)
+    (SI units; rotations in degrees with ``degrees=True``); ``generalized_forces`` as for
+    :func:`table`. Returns the path."""
+    labels, data = table(result, what, degrees, generalized_forces)
 
     def body(f):
         f.write(",".join(["time"] + labels) + "\n")
@@ -172,15 +166,16 @@ def write_csv(path, result, what: str = "coordinates", model=None, degrees: bool
     return Path(path)
 
 
-def write_storage(path, result, what: str = "coordinates", model=None, degrees: bool | None = None,
-                  overwrite: bool = False) -> Path:
+def write_storage(path, result, what: str = "coordinates", degrees: bool | None = None, overwrite: bool = False,
+                  generalized_forces=None) -> Path:
     """One quantity of a run in OpenSim's storage format (module docstring). ``degrees`` None:
-    degrees for a ``.mot`` file's coordinates and speeds, radians otherwise. Returns the path."""
+    degrees for a ``.mot`` file's coordinates and speeds, radians otherwise;
+    ``generalized_forces`` as for :func:`table`. Returns the path."""
     path = Path(path)
     angular = what in ("coordinates", "speeds", "states")
     if degrees is None:
         degrees = angular and path.suffix.lower() == ".mot"
-    labels, data = table(result, what, model, bool(degrees))
+    labels, data = table(result, what, bool(degrees), generalized_forces)
     in_degrees = "yes" if (degrees and angular) else "no"
 
     def body(f):

@@ -445,6 +445,18 @@ class Result:
         raise ValueError(what)  # pragma: no cover
 
     # -- files others read -------------------------------------------------------------------------
+    def _export(self, writer, path, what, model, **kw):
+        # the generalized forces come from the recorded wrenches and the model's joints
+        tau = None
+        if what == "generalized_forces":
+            if model is None:
+                raise ValueError("what = 'generalized_forces' needs the model the run used: pass model=<the "
+                                 "CompiledModel or Model>")
+            from .joint_forces import generalized_forces
+
+            tau = generalized_forces(model, self)
+        return writer(path, self, what, generalized_forces=tau, **kw)
+
     def to_csv(self, path, what: str = "coordinates", model=None, degrees: bool = False,
                overwrite: bool = False):
         """Write one quantity as CSV (``time,<columns>``, SI; rotations in degrees with
@@ -456,7 +468,7 @@ class Result:
         """
         from ..io.storage import write_csv
 
-        return write_csv(path, self, what, model=model, degrees=degrees, overwrite=overwrite)
+        return self._export(write_csv, path, what, model, degrees=degrees, overwrite=overwrite)
 
     def to_sto(self, path, what: str = "coordinates", model=None, overwrite: bool = False):
         """Write one quantity in OpenSim's storage format, rotations in radians
@@ -465,7 +477,7 @@ class Result:
         Returns the path."""
         from ..io.storage import write_storage
 
-        return write_storage(path, self, what, model=model, degrees=False, overwrite=overwrite)
+        return self._export(write_storage, path, what, model, degrees=False, overwrite=overwrite)
 
     def to_mot(self, path, what: str = "coordinates", model=None, overwrite: bool = False):
         """Write one quantity as an OpenSim motion file: the storage format with rotations (and
@@ -474,7 +486,7 @@ class Result:
         Returns the path."""
         from ..io.storage import write_storage
 
-        return write_storage(path, self, what, model=model, degrees=True, overwrite=overwrite)
+        return self._export(write_storage, path, what, model, degrees=True, overwrite=overwrite)
 
     # -- files ------------------------------------------------------------------------------------
     def save(self, path, overwrite: bool = False, compress: bool = False) -> None:
