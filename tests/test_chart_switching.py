@@ -218,3 +218,23 @@ def test_full_body_falls_on_its_side_and_the_root_switches(full_body):
     r0 = m.coordinate_id("pelvis_rx")
     assert min(charts.rate_sigma_min(seqs[int(c)], q[r0: r0 + 3]) for c, q in zip(ch, on.q)) > 0.36
     assert min(charts.rate_sigma_min("zxy", q[r0: r0 + 3]) for q in on.q_in_chart(0)) < 0.36
+
+
+def test_exported_files_are_in_the_first_chart(arm, arm_runs, tmp_path):
+    """The files a run exports (Result.to_sto / to_mot / to_csv) hold a switching joint in its
+    first chart: the switching run's coordinates and generalized forces are the single-chart
+    run's (the same world motion, the same forces)."""
+    from hbe_sym.io.storage import table
+    from hbe_sym.sim.joint_forces import generalized_forces
+
+    on, off = arm_runs
+    assert on.charts.any()
+    labels, q_on = table(on, "coordinates")
+    np.testing.assert_allclose(q_on, off.q, atol=1e-6)
+    f_on, f_off = generalized_forces(arm, on), generalized_forces(arm, off)
+    scale = np.abs(f_off).max()
+    assert scale > 1.0
+    np.testing.assert_allclose(f_on, f_off, atol=1e-6 * scale)
+    # the file holds the same numbers
+    path = on.to_csv(tmp_path / "gf.csv", "generalized_forces", model=arm)
+    np.testing.assert_allclose(np.loadtxt(path, delimiter=",", skiprows=1)[:, 1:], f_on, rtol=1e-15, atol=0)
