@@ -278,8 +278,9 @@ def _point_group(name: str) -> str:
 def reaction_forces(res, points=None, body_weight: float | None = None, ax=None):
     """The resultant reaction force on the body from each surface (the feet's ground or foot
     plate, the seat pan, the backrest, the headrest, the rest: belts and other spheres) and in
-    total, over time; or, with ``points`` (names), each point's. In body weights when
-    ``body_weight`` (N) is given, else kN."""
+    total, over time; or, with ``points`` (names), each point's. A group sums the recorded
+    forces of its points (:data:`REACTION_GROUPS`; a point's record is everything acting on
+    it, a belt over it included). In body weights when ``body_weight`` (N) is given, else kN."""
     if not np.size(res.contact_force):
         return None
     names = list(res.point_names) or [f"point{i}" for i in range(res.contact_force.shape[1])]
