@@ -26,6 +26,7 @@ The muscle law the compiled simulator integrates (``templates/sim/muscle.c.j2``)
 from __future__ import annotations
 
 import csv
+import importlib.resources
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +38,7 @@ __all__ = ["STRENGTH_CSV", "G_ANDERSON", "FL_KINDS", "StrengthError", "StrengthR
            "strength_table", "StrengthTable"]
 
 #: the strength table
-STRENGTH_CSV = Path(__file__).resolve().parent.parent / "data" / "joint_strength.csv"
+STRENGTH_CSV = importlib.resources.files("hbe_sym") / "data" / "joint_strength.csv"
 #: the gravitational acceleration of Anderson et al.'s normalisation (torque / (m g h))
 G_ANDERSON = 9.81
 #: torque-angle shapes: 0 flat, 1 Anderson's cosine, 2 Gaussian
@@ -133,7 +134,7 @@ def read_strength_rows(path: str | Path | None = None, a_default: float = 0.25) 
     or status, an unknown shape, direction or sex, or a duplicate row.
     """
     path = Path(path) if path is not None else STRENGTH_CSV
-    with open(path, newline="", encoding="utf-8") as f:
+    with path.open(newline="", encoding="utf-8") as f:
         lines = [(k + 1, ln) for k, ln in enumerate(f) if not ln.startswith("#")]
     reader = csv.DictReader(ln for _, ln in lines)
     missing = [c for c in _COLUMNS if c not in (reader.fieldnames or ())]

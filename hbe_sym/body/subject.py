@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import csv
 import difflib
+import importlib.resources
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,7 +65,8 @@ except ModuleNotFoundError:  # pragma: no cover
 
 __all__ = ["Subject", "Parameter", "ParameterSet", "SubjectError", "standing_origins", "seated_pose", "DATA_DIR"]
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+#: the shipped data tables (``hbe_sym/data``, a resource of the installed package)
+DATA_DIR = importlib.resources.files("hbe_sym") / "data"
 DELEVA = "de Leva 1996, J Biomech 29:1223, Table 4"
 
 #: de Leva segments of each side's limbs, by body name
@@ -149,7 +151,7 @@ class ParameterSet(Mapping):
 # data files
 
 def _read_csv(name: str) -> list:
-    with open(DATA_DIR / name, newline="", encoding="utf-8") as f:
+    with (DATA_DIR / name).open(newline="", encoding="utf-8") as f:
         return list(csv.DictReader(line for line in f if not line.startswith("#")))
 
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import heapq
+import importlib.resources
 import json
 import os
 import platform
@@ -66,16 +67,35 @@ from .split import SplitError, rewrite_unit
 from .sympy_kernels import joint_kernels, render_kernel
 
 __all__ = ["BuildError", "Library", "build_library", "cache_dir", "build_key", "generator_sources",
-           "model_slug", "CODEGEN_VERSION", "DEFAULT_FLAGS", "PIECE_STATEMENTS", "FILE_STATEMENTS"]
+           "template_files", "model_slug", "CODEGEN_VERSION", "DEFAULT_FLAGS", "PIECE_STATEMENTS", "FILE_STATEMENTS"]
 
 #: bump when the emitted code changes for the same topology (the generator's source is
 #: hashed too, so this is a readable marker rather than the only guard)
 CODEGEN_VERSION = "23"
 
 PACKAGE = Path(__file__).resolve().parents[1]
-TEMPLATES = PACKAGE.parent / "templates"
-if not TEMPLATES.is_dir():  # installed (non-editable): templates ship inside the package
-    TEMPLATES = PACKAGE / "templates"
+
+
+def _find_templates() -> Path:
+    """The folder of the C templates: the package ``hbe_sym.templates``, found with
+    ``importlib.resources`` (an editable install maps it to the checkout's ``templates/``
+    through setup.py's ``package_dir``, a wheel holds it as ``hbe_sym/templates/``); else the
+    ``templates/`` folder beside the package (a checkout imported without being installed, or
+    installed before the mapping). Whether it holds templates is checked when a build needs
+    them (:func:`template_files`)."""
+    try:
+        found = importlib.resources.files("hbe_sym.templates")
+    except ModuleNotFoundError:
+        found = None
+    if isinstance(found, Path) and found.is_dir():
+        return found
+    return PACKAGE.parent / "templates"
+
+
+#: the C templates' folder (:func:`_find_templates`); the build key names its files relative
+#: to its parent (``templates/crba.c.j2``), so a checkout and a wheel of the same sources
+#: have the same key
+TEMPLATES = _find_templates()
 
 #: the build happens on the user's machine, so it may target the host CPU; errno is never
 #: read, so libm calls need not set it (lets gcc fuse sin/cos into sincos and inline sqrt)
@@ -166,6 +186,19 @@ def _compiler_id(cc: str) -> str:
     return out.stdout.splitlines()[0] if out.stdout else cc
 
 
+def template_files() -> list[Path]:
+    """Every C template (``**/*.j2``) of :data:`TEMPLATES`; a :class:`BuildError` when there
+    is none (a build must not hash an empty template set and then fail to render)."""
+    files = sorted(TEMPLATES.glob("**/*.j2"))
+    if not files:
+        what = "is empty (no *.j2 files)" if TEMPLATES.is_dir() else "does not exist"
+        raise BuildError(
+            f"no C templates found: the templates folder {TEMPLATES} {what}; the package "
+            f"hbe_sym.templates (the repository's templates/ folder) must hold the *.j2 files "
+            f"(reinstall hbe-sym: pip install . or pip install -e . in a checkout)")
+    return files
+
+
 def generator_sources() -> list[Path]:
     """The files whose content determines the generated code (all part of the build key)."""
     # body/model.py: the Model's parameter layout (param_vector) that the generated code reads;
@@ -173,7 +206,7 @@ def generator_sources() -> list[Path]:
     # body/strength.py: the torque-angle term's tail that codegen/layout.py packs for the C law
     files = [*PACKAGE.glob("derive/**/*.py"), *PACKAGE.glob("codegen/**/*.py"), PACKAGE / "backend.py",
              PACKAGE / "body" / "model.py", PACKAGE / "body" / "charts.py", PACKAGE / "body" / "strength.py",
-             *TEMPLATES.glob("**/*.j2")]
+             *template_files()]
     return sorted(set(files))
 
 

@@ -4,6 +4,7 @@ segments and turned into a :class:`~hbe_sym.control.tracking.Reference` for trac
 
 from __future__ import annotations
 
+import importlib.resources
 from pathlib import Path
 
 import numpy as np
@@ -13,12 +14,13 @@ from .tracking import Reference, Tracking
 __all__ = ["load_motion", "motion_names", "keyframe_path", "MOTIONS_DIR"]
 
 
-MOTIONS_DIR = Path(__file__).resolve().parents[1] / "data" / "motions"
+#: the shipped movements (``hbe_sym/data/motions``, a resource of the installed package)
+MOTIONS_DIR = importlib.resources.files("hbe_sym") / "data" / "motions"
 
 
 def motion_names() -> list:
     """Names of the target movements shipped in ``hbe_sym/data/motions``."""
-    return sorted(p.stem for p in MOTIONS_DIR.glob("*.toml"))
+    return sorted(p.name[:-len(".toml")] for p in MOTIONS_DIR.iterdir() if p.name.endswith(".toml"))
 
 
 def keyframe_path(times, frames, t) -> np.ndarray:

@@ -23,9 +23,9 @@ point gets ``T (u_prev + u_next)``, u the unit vectors toward its neighbours.
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -516,7 +516,8 @@ class Environment:
 # -- seats and harnesses ------------------------------------------------------------------------
 # (the seated settle: hbe_sym.sim.seating)
 
-DATA = Path(__file__).resolve().parent.parent / "data"
+#: the shipped seat and webbing data (``hbe_sym/data``, a resource of the installed package)
+DATA = importlib.resources.files("hbe_sym") / "data"
 #: the harnesses :meth:`Environment.seated` builds
 HARNESSES = ("lap", "3-point", "5-point")
 
