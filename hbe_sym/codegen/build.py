@@ -211,11 +211,14 @@ def generator_sources() -> list[Path]:
 
 
 def _sources_hash() -> str:
+    # each file by its name relative to the folder holding hbe_sym/ or templates/, in the order
+    # of those names: the hash does not depend on where the package or the templates live
+    named = {f.relative_to(TEMPLATES.parent if f.is_relative_to(TEMPLATES) else PACKAGE.parent).as_posix(): f
+             for f in generator_sources()}
     h = hashlib.sha256()
-    for f in generator_sources():
-        rel = f.relative_to(TEMPLATES.parent if f.is_relative_to(TEMPLATES) else PACKAGE.parent)
-        data = f.read_bytes()
-        h.update(f"{rel.as_posix()}\0{len(data)}\0".encode())
+    for rel in sorted(named):
+        data = named[rel].read_bytes()
+        h.update(f"{rel}\0{len(data)}\0".encode())
         h.update(data)
     return h.hexdigest()
 
