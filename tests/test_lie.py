@@ -1,4 +1,4 @@
-"""Tier 1 (DESIGN.md, Testing): group axioms and identities of ``hbe_sym.lie``.
+"""Tier 1 (docs/design.md, "Tests, in tiers"): group axioms and identities of ``hbe_sym.lie``.
 
 Samples: random angles, near identity (1e-9 ... 1e-4, and 0), near pi (pi - 1e-6 ... pi - 1e-3,
 and exactly pi), and both sides of every branch threshold. Every core function is evaluated

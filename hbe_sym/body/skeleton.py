@@ -1,4 +1,4 @@
-"""Topology of the default HBE skeleton (DESIGN.md, "The default body").
+"""Topology of the default HBE skeleton (docs/design.md, "The default body").
 
 45 rigid bodies, each on a full SE(3) joint: 270 coordinates, 135 rotational (active,
 muscle-driven) and 135 translational (passive visco-elastic; the root's three are free).
