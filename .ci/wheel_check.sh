@@ -14,10 +14,14 @@ trap 'rm -rf "$work"' EXIT
 probe="$repo/.ci/wheel_probe.py"
 t0=$SECONDS
 
-# build from another folder: the repository's build.py would shadow the `build` package
-python -m pip install --quiet build
-(cd "$work" && python -m build --outdir "$work/dist" "$repo" >"$work/build.log" 2>&1) \
-    || { tail -n 40 "$work/build.log"; exit 1; }
+quiet() {  # run a step with its output in a log, shown only when it fails
+    local log="$work/$1.log"; shift
+    "$@" >"$log" 2>&1 || { echo "failed: $*" >&2; tail -n 40 "$log" >&2; exit 1; }
+}
+quiet pip-build python -m pip install build
+# the sdist, and the wheel from it; from another folder (the repository's build.py would
+# shadow the `build` package)
+(cd "$work" && quiet build python -m build --outdir "$work/dist" "$repo")
 wheel=("$work"/dist/hbe_sym-*.whl)
 python "$probe" contents "${wheel[0]}" "$repo"
 
@@ -27,8 +31,8 @@ python "$probe" contents "${wheel[0]}" "$repo"
 # a fresh environment with the wheel and its dependencies, used from an empty folder with an
 # empty home (so the build goes to the installed package's default cache, ~/.cache/hbe_sym)
 python -m venv "$work/venv"
-"$work/venv/bin/python" -m pip install --quiet --upgrade pip
-"$work/venv/bin/python" -m pip install --quiet "${wheel[0]}"
+quiet pip-upgrade "$work/venv/bin/python" -m pip install --upgrade pip
+quiet pip-wheel "$work/venv/bin/python" -m pip install "${wheel[0]}"
 mkdir -p "$work/home" "$work/user"
 cd "$work/user"
 export HOME="$work/home" MPLBACKEND=Agg
