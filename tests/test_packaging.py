@@ -143,3 +143,14 @@ def test_the_key_does_not_depend_on_where_the_templates_live(tmp_path, monkeypat
     monkeypatch.setattr(B, "TEMPLATES", inside)
     (inside / "crba.c.j2").write_text((inside / "crba.c.j2").read_text() + "\n")
     assert build_key(m)[0] != key
+
+
+def test_a_checkout_without_the_mapping_finds_its_templates(monkeypatch):
+    """An editable install made before ``hbe_sym.templates`` was mapped (or a checkout imported
+    from its folder without installing) has no such package: the build falls back to the
+    checkout's ``templates/``."""
+    def no_package(name):
+        raise ModuleNotFoundError(f"No module named {name!r}")
+    monkeypatch.setattr(importlib.resources, "files", no_package)
+    assert B._find_templates() == PKG.parent / "templates"
+    assert B._find_templates().joinpath("sim.c.j2").is_file()
