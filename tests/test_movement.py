@@ -151,3 +151,48 @@ def test_push_table_is_a_force_at_the_pelvis(full_body):
 def test_movement_scenarios_are_listed():
     for name in ("stand", "squat", "step", "jump-kick"):
         assert name in scenarios.SCENARIOS
+
+
+# -- the balance layer --------------------------------------------------------------------------
+def test_balance_bad_input():
+    from hbe_sym.control import Balance
+
+    for kw, what in ((dict(ankle=-1.0), "ankle"), (dict(hip=float("nan")), "hip"), (dict(omega0=0.0), "omega0"),
+                     (dict(target=(0.0, 0.0, 0.0)), "target")):
+        with pytest.raises(ValueError, match=what):
+            Balance(**kw)
+
+
+def test_balance_pulls_the_centre_of_mass_back_under_a_steady_push(full_body):
+    """A steady 40 N forward push at the pelvis for 1.5 s: with the capture-point layer the ankles
+    plantar-flex (their references shift by gain x the capture point's error ahead of the
+    start) and the centre of mass ends further back than with the posture held alone; at rest,
+    with nothing pushing, the layer changes nothing."""
+    from hbe_sym.control import Balance
+    from hbe_sym.sim import quiet_stance
+
+    cm, m = full_body, full_body.model
+    q0 = quiet_stance(cm, passive=True)
+    rot = [n for n in m.coordinate_names if n[-2] == "r" and not n.startswith("pelvis_")]
+    idx = [m.coordinate_id(n) for n in rot]
+    ref = Reference(t=[0.0, 2.0], q=np.repeat(q0[idx][None], 2, axis=0), at_rest=True)
+    t = np.array([0.0, 0.1, 0.1001, 2.0])
+    tau = np.zeros((4, m.nv))
+    tau[2:, m.coordinate_id("pelvis_tx")] = 40.0
+    runs = {}
+    for bal in (None, Balance(ankle=0.3)):
+        for push in (None, (t, tau)):
+            tr = Tracking.critically_damped(rot, ref, omega=30.0, balance=bal)
+            runs[bal is not None, push is not None] = Simulator(cm, integrator="implicit", dt=2.5e-4).run(
+                1.5, q0=q0, tau=push, tracking=tr, reflexes=SpinalReflexes(), record_every=0.01)
+    com = {k: np.einsum("b,tbk->tk", m.body_mass, r.body_com) / m.total_mass for k, r in runs.items()}
+    ia = m.coordinate_id("ankle_l_ry")
+    # at rest the layer is idle
+    np.testing.assert_allclose(runs[True, False].q, runs[False, False].q, atol=1e-7)
+    # pushed: the ankles plantar-flex against it and the centre of mass stays further back
+    held, balanced = runs[False, True], runs[True, True]
+    assert balanced.q[-1, ia] - held.q[-1, ia] > 0.003
+    dx_held, dx_bal = com[False, True][-1, 0] - com[False, True][0, 0], com[True, True][-1, 0] - com[True, True][0, 0]
+    print(f"\n40 N forward push: centre of mass forward {dx_held * 1000:.1f} mm held, {dx_bal * 1000:.1f} mm balanced; "
+          f"ankle {np.degrees(balanced.q[-1, ia] - held.q[-1, ia]):.2f} deg more plantar flexion")
+    assert dx_bal < dx_held - 0.002

@@ -50,8 +50,8 @@ class Balance:
         above the ankles.
     """
 
-    ankle: float = 1.0
-    hip: float = 0.5
+    ankle: float = 0.3
+    hip: float = 0.0
     target: Sequence[float] | None = None
     omega0: float | None = None
 

@@ -335,7 +335,7 @@ def _track(cm, motion: str, duration, dt, omega, muscles, reflexes, record_every
 
 
 def squat(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.0, muscles: bool = False,
-          reflexes: bool = True, balance: bool = True, record_every: float = 5e-3,
+          reflexes: bool = True, balance: bool = False, record_every: float = 5e-3,
           progress: Any = None) -> ScenarioResult:
     """The shipped squat tracked by the cerebellar controller on the ground, root and discs
     passive (``duration`` 0: the motion's own length plus 0.5 s; ``muscles``: through the muscles,
@@ -345,7 +345,7 @@ def squat(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.0, m
 
 
 def step(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.0, muscles: bool = False,
-         reflexes: bool = True, balance: bool = True, record_every: float = 5e-3,
+         reflexes: bool = True, balance: bool = False, record_every: float = 5e-3,
          progress: Any = None) -> ScenarioResult:
     """The shipped step tracked by the cerebellar controller on the ground, root and discs
     passive (options as :func:`squat`). Report: :func:`movement_report`."""
