@@ -22,7 +22,7 @@ LAYERS = {
     "codegen": 4,
     "api": 5,
     "sim": 6, "control": 6,
-    "injury": 7, "scenarios": 8, "equations": 8, "report": 8, "cli": 9, "__init__": 9,
+    "injury": 7, "scenarios": 8, "population": 8, "equations": 8, "report": 8, "cli": 9, "__init__": 9,
 }
 
 
