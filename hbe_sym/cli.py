@@ -6,6 +6,7 @@
     hbe info [SUBJECT.toml]
     hbe run --list
     hbe run SCENARIO [--subject FILE | --height H --mass M --sex S] [--OPTION VALUE ...] --out DIR [--overwrite]
+    hbe population SCENARIO --subjects TABLE.csv --out RESULTS.csv [--workers N | --serial] [--OPTION VALUE ...]
     hbe report DIR
 """
 
@@ -233,6 +234,11 @@ def _add_scenario_parser(sub, name: str, fn) -> None:
     p.add_argument("--out", required=True, help="folder for result.npz, report.json, report.html, figures/")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an earlier run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _scenario_option_args(p, fn)
+    p.set_defaults(func=cmd_run, scenario=name)
+
+
+def _scenario_option_args(p: argparse.ArgumentParser, fn) -> None:
     opts = p.add_argument_group("scenario options")
     for k, d in _scenario_options(fn).items():
         if isinstance(d, bool):
@@ -243,7 +249,59 @@ def _add_scenario_parser(sub, name: str, fn) -> None:
         else:
             extra = " or a CSV file of t_s,acceleration_m_s2 rows" if k in _TABLE_OPTIONS else ""
             opts.add_argument(_flag(k), dest=k, default=d, help=f"(default: {d}){extra}")
-    p.set_defaults(func=cmd_run, scenario=name)
+
+
+def _add_population_parser(sub, name: str, fn) -> None:
+    p = sub.add_parser(name, help=_first_sentence(fn),
+                       description=f"The {name} scenario for every subject of a table, one row of figures each "
+                                   f"(docs/population.md). {_first_sentence(fn)}.")
+    p.add_argument("--subjects", required=True,
+                   help="CSV of subjects: height (m), mass (kg), sex, an optional label, and Subject parameter "
+                        "names as override columns")
+    p.add_argument("--out", required=True, help="the results CSV: one row per subject")
+    p.add_argument("--summary", help="also write the summary CSV (mean, sd, 5/50/95 %%, bootstrap CI of the mean)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, help="worker processes of the local Dask cluster (default: one per core)")
+    g.add_argument("--serial", action="store_true", help="run in this process, one subject after another")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _scenario_option_args(p, fn)
+    p.set_defaults(func=cmd_population, scenario=name)
+
+
+def cmd_population(args) -> int:
+    from . import population
+    from .scenarios import SCENARIOS
+
+    outs = [Path(args.out)] + ([Path(args.summary)] if args.summary else [])
+    for path in outs:
+        if path.exists() and not args.overwrite:
+            print(f"hbe population: {path} exists; pass --overwrite to replace it", file=sys.stderr)
+            return 2
+    fn, _ = SCENARIOS[args.scenario]
+    kw = {k: getattr(args, k) for k in _scenario_options(fn)}
+    for k in _TABLE_OPTIONS:
+        if isinstance(kw.get(k), str):
+            kw[k] = _table_value(kw[k])
+    client = "serial" if args.serial else None
+    t0 = time.perf_counter()
+    try:
+        df = population.run(args.scenario, args.subjects, client=client, workers=args.workers,
+                            progress=not args.no_progress, **kw)
+    except ValueError as e:
+        print(f"hbe population: {e}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+    df.to_csv(args.out)
+    ok = int((df["status"] == "ok").sum())
+    print(f"{args.scenario}: {len(df)} subjects in {wall:.1f} s, {ok} ok, {len(df) - ok} failed")
+    for i, r in df[df["status"] != "ok"].iterrows():
+        print(f"  subject {i}: {r['error'][:200]}")
+    if args.summary:
+        population.summarize(df).to_csv(args.summary)
+        print(f"summary: {args.summary}")
+    print(f"results: {args.out}")
+    return 0 if ok == len(df) else 1
 
 
 def _list_scenarios() -> str:
@@ -366,6 +424,11 @@ def main(argv=None) -> int:
     for name, (fn, _) in SCENARIOS.items():
         _add_scenario_parser(rs, name, fn)
     r.set_defaults(func=lambda a: (print(_list_scenarios()) or 0) if a.list or a.scenario is None else 0)
+    pop = sub.add_parser("population", help="run a scenario for every subject of a table (serially or on Dask) "
+                                            "and write one row per subject")
+    ps = pop.add_subparsers(dest="scenario", required=True)
+    for name, (fn, _) in SCENARIOS.items():
+        _add_population_parser(ps, name, fn)
     rep = sub.add_parser("report", help="re-render report.html and the figures of a scenario output folder")
     rep.add_argument("folder")
     rep.set_defaults(func=cmd_report)

@@ -445,6 +445,12 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
     name, fn = _scenario(scenario)
     _check_options(name, fn, options)
     specs = subject_table(subjects)
+    serial = isinstance(client, str) and client == "serial"
+    distributed = None if serial else _dask()
+    if client is not None and not serial:
+        if distributed is None or not isinstance(client, distributed.Client):
+            raise ValueError(f"client must be None, 'serial' or a dask.distributed.Client, got {client!r}"
+                             + ("" if distributed is not None else " (and dask.distributed is not installed)"))
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if cache is not None:
@@ -465,11 +471,6 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
         t["cache"] = tasks_cache
     _base_model(_subject(tasks[0]["spec"]).model(), tasks_cache)
 
-    distributed = None if client == "serial" else _dask()
-    if client is not None and client != "serial" and distributed is None:
-        raise ValueError("client: a dask.distributed Client was given but dask.distributed cannot be imported")
-    if client is not None and client != "serial" and not isinstance(client, distributed.Client):
-        raise ValueError(f"client must be None, 'serial' or a dask.distributed.Client, got {client!r}")
     rows = {}
     if distributed is None:
         with _progress(len(tasks), progress, name) as bar:
