@@ -347,6 +347,9 @@ def _base_model(model, cache: str | None):
     from .codegen.build import DEFAULT_FLAGS, build_key
 
     global _LOADS
+    # a worker of a remote cluster without the driver's cache folder uses its own default one
+    if cache is not None and not Path(cache).is_dir():
+        cache = None
     key = (cache, build_key(model, DEFAULT_FLAGS)[0])
     cm = _MODELS.get(key)
     if cm is None:
@@ -495,7 +498,7 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
         rec.update(r["figures"])
         rec.update(worker=r["worker"], wall_s=r["wall_s"])
         records.append(rec)
-    df = pd.DataFrame.from_records(records)
+    df = pd.DataFrame.from_records(records, columns=_merged_order(records))
     # a sparse figure lists only its non-zero entries: absent is zero
     for col in df.columns:
         if any(col.startswith(f + ".") for f in SPARSE_FIGURES):
@@ -506,6 +509,25 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
     df.attrs["scenario"] = name
     df.attrs["options"] = dict(options)
     return df
+
+
+def _merged_order(records: list) -> list:
+    """The union of the records' keys, each after the key it follows in the first record that has it
+    (a figure only some subjects have keeps its place in the report's order)."""
+    order: list = []
+    seen: set = set()
+    for rec in records:
+        if seen.issuperset(rec):
+            continue
+        at = 0
+        for k in rec:
+            if k in seen:
+                at = order.index(k) + 1
+            else:
+                order.insert(at, k)
+                seen.add(k)
+                at += 1
+    return order
 
 
 def _run_dask(distributed, client, tasks: list, workers: int | None, progress: bool, name: str) -> dict:

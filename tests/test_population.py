@@ -201,6 +201,33 @@ def test_seeds_follow_the_subject_not_its_place(full_body):
     assert a.loc[0, "m"] == pytest.approx(70.0, rel=1e-12)
 
 
+def _nested_scenario(model, **kw):
+    # a stand-in report with every kind of figure a scenario gives
+    heavy = model.model.total_mass > 65.0
+    report = {"lumbar_load_peak": 900.0, "Nij_mode": "NCF", "spine_compression_peak": {"L5_S1": 1.5, "T1_T2": 0.5},
+              "spine_jolt_peak": {"L5_S1": (3.0, 4.0)}, "rom_overshoot_deg": {"knee_l_ry": 2.5} if heavy else {},
+              "checks": {"energy_balance": {"value": 0.01, "limit": 0.05, "passed": True, "meaning": "m"}},
+              "not_computed": {"HIC15": "too short"} if heavy else {}}
+    return scenarios.ScenarioResult("nested", None, report)
+
+
+def test_nested_figures_become_columns(full_body):
+    df = population.run(_nested_scenario, population.sweep(mass=[60.0, 80.0]), client="serial", progress=False)
+    assert list(df.columns[df.columns.get_loc("error") + 1:]) == [
+        "lumbar_load_peak", "Nij_mode", "spine_compression_peak.L5_S1", "spine_compression_peak.T1_T2",
+        "spine_jolt_peak.L5_S1.rotational", "spine_jolt_peak.L5_S1.translational", "rom_overshoot_deg.knee_l_ry",
+        "check.energy_balance", "check.energy_balance.passed", "not_computed", "worker", "wall_s"]
+    assert list(df["spine_jolt_peak.L5_S1.translational"]) == [4.0, 4.0]
+    # a range-of-motion overshoot lists only the coordinates that pass: absent is 0 deg
+    assert list(df["rom_overshoot_deg.knee_l_ry"]) == [0.0, 2.5]
+    assert list(df["not_computed"]) == ["", "HIC15: too short"]
+    assert df["check.energy_balance.passed"].dtype == bool
+    assert list(population.summarize(df).index) == [
+        "lumbar_load_peak", "spine_compression_peak.L5_S1", "spine_compression_peak.T1_T2",
+        "spine_jolt_peak.L5_S1.rotational", "spine_jolt_peak.L5_S1.translational", "rom_overshoot_deg.knee_l_ry",
+        "check.energy_balance"]
+
+
 def test_serial_without_dask(full_body, monkeypatch):
     monkeypatch.setattr(population, "_dask", lambda: None)
     df = population.run(_fake_scenario, [Subject(1.7, 60.0)], progress=False, scale=2.0)
