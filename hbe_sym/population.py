@@ -507,7 +507,9 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
     df = df[head + list(PROVENANCE_COLUMNS)]
     df.index.name = "subject"
     df.attrs["scenario"] = name
-    df.attrs["options"] = dict(options)
+    # the options as plain values (a pulse table is named, not copied with every frame operation)
+    df.attrs["options"] = {k: v if isinstance(v, (bool, int, float, str, type(None))) else type(v).__name__
+                           for k, v in options.items()}
     return df
 
 
@@ -530,15 +532,32 @@ def _merged_order(records: list) -> list:
     return order
 
 
+@contextlib.contextmanager
+def _cancel_on_error(client, futures):
+    # a study that stops (an error, Ctrl-C) takes its queued subjects off the cluster
+    try:
+        yield
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+
+
 def _run_dask(distributed, client, tasks: list, workers: int | None, progress: bool, name: str) -> dict:
     import logging
 
     own = client is None
     cluster = None
     if own:
-        cluster = distributed.LocalCluster(n_workers=workers or _default_workers(), threads_per_worker=1,
-                                           processes=True, host="127.0.0.1", dashboard_address=None,
-                                           silence_logs=logging.ERROR)
+        # loopback only; no dashboard (the scheduler's HTTP routes on a free port)
+        try:
+            cluster = distributed.LocalCluster(n_workers=workers or _default_workers(), threads_per_worker=1,
+                                               processes=True, host="127.0.0.1", dashboard_address=None,
+                                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                                               silence_logs=logging.ERROR)
+        except RuntimeError as e:
+            raise RuntimeError(f"population.run: the LocalCluster's workers did not start ({e}); the workers are "
+                               "spawned processes that import the main module, so a script must call "
+                               "population.run under `if __name__ == \"__main__\":`") from e
         client = distributed.Client(cluster)
     rows = {}
     study = uuid.uuid4().hex[:12]
@@ -548,7 +567,7 @@ def _run_dask(distributed, client, tasks: list, workers: int | None, progress: b
             # each subject is its own task (two with the same inputs too), named after the study
             f = client.submit(_run_one, t, pure=False, key=f"hbe-{name}-{study}-{t['index']}")
             futures[f] = t["index"]
-        with _progress(len(tasks), progress, name) as bar:
+        with _progress(len(tasks), progress, name) as bar, _cancel_on_error(client, futures):
             for f in distributed.as_completed(list(futures)):
                 i = futures[f]
                 try:
