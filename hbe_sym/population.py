@@ -145,6 +145,10 @@ def subject_table(subjects, source: str = "subjects") -> list:
         return subject_table(frame, source=f"subject table {path}")
     if hasattr(subjects, "columns") and hasattr(subjects, "to_dict"):
         frame = subjects
+        cols = list(frame.columns)
+        if all(c in cols for c in STATUS_COLUMNS):
+            # the results of a study: its subjects are the columns before its seed
+            frame = frame[cols[:cols.index("seed")]]
         missing = [c for c in INPUT_COLUMNS if c not in frame.columns]
         if missing:
             raise ValueError(f"{source}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}; "

@@ -223,6 +223,8 @@ def test_nested_figures_become_columns(full_body):
     assert list(df["rom_overshoot_deg.knee_l_ry"]) == [0.0, 2.5]
     assert list(df["not_computed"]) == ["", "HIC15: too short"]
     assert df["check.energy_balance.passed"].dtype == bool
+    # the results are a subject table of the same subjects
+    assert population.subject_table(df) == population.subject_table(population.sweep(mass=[60.0, 80.0]))
     assert list(population.summarize(df).index) == [
         "lumbar_load_peak", "spine_compression_peak.L5_S1", "spine_compression_peak.T1_T2",
         "spine_jolt_peak.L5_S1.rotational", "spine_jolt_peak.L5_S1.translational", "rom_overshoot_deg.knee_l_ry",
