@@ -24,8 +24,8 @@ def __getattr__(name):
         from . import sim
 
         return getattr(sim, name)
-    if name == "inspect":
+    if name in ("inspect", "population"):
         import importlib
 
-        return importlib.import_module(".inspect", __name__)
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'hbe_sym' has no attribute {name!r}")

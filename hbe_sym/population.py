@@ -625,6 +625,9 @@ def summarize(df, columns: Iterable[str] | None = None, confidence: float = 0.95
     missing = [c for c in cols if c not in df.columns]
     if missing:
         raise ValueError(f"summarize: no column {', '.join(map(repr, missing))} in the results")
+    text = [c for c in cols if df[c].dtype.kind not in "fiub"]
+    if text:
+        raise ValueError(f"summarize: column {', '.join(map(repr, text))} is not numeric")
     kw = {"rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state":
           np.random.default_rng(seed)}
     out = []

@@ -283,6 +283,8 @@ def test_summary_against_numpy_and_the_normal_interval():
     pd.testing.assert_frame_equal(population.summarize(df, seed=1), s, check_exact=True)
     with pytest.raises(ValueError, match="'nope'"):
         population.summarize(df, columns=["nope"])
+    with pytest.raises(ValueError, match="'txt' is not numeric"):
+        population.summarize(df, columns=["f", "txt"])
 
 
 def test_bad_input_is_refused_naming_it(tmp_path):
