@@ -27,8 +27,8 @@ with the reason); the frame is assembled by subject number, so no subject is los
 
 Reproducibility. A subject's run depends only on its inputs and the scenario's options: the
 scenarios are deterministic, the compiled code is re-entrant, and every subject gets its own
-seed (:func:`subject_seed`, a hash of its inputs, never a process-wide counter or the clock),
-passed to a scenario that takes ``seed`` and set as the NumPy and ``random`` global seeds during
+seed (:func:`subject_seed`, a hash of its inputs and of the study's ``seed`` option if given,
+never a process-wide counter or the clock), passed to a scenario that takes ``seed`` and set as the NumPy and ``random`` global seeds during
 its run (restored after). The same subject gives the same figures bit for bit on any worker.
 """
 
@@ -66,6 +66,8 @@ PROVENANCE_COLUMNS = ("worker", "wall_s")
 TUPLE_PARTS = {"spine_jolt_peak": ("rotational", "translational")}
 #: report figures that list only their non-zero entries: a missing entry is 0
 SPARSE_FIGURES = ("rom_overshoot_deg",)
+#: a report's vectors up to this length are figures (one column each); longer ones are series, left out
+MAX_VECTOR = 6
 #: scenario options the study controls itself
 _RESERVED = ("model", "progress")
 
@@ -91,11 +93,14 @@ def _subject(spec: dict):
     return Subject(spec["height"], spec["mass"], spec["sex"], spec["overrides"])
 
 
-def subject_seed(spec: Mapping) -> int:
+def subject_seed(spec: Mapping, study: int | None = None) -> int:
     """The seed of a subject's run: the first 63 bits of the SHA-256 of its inputs (height, mass,
-    sex, overrides; as canonical JSON), so it depends on nothing but the subject."""
+    sex, overrides; as canonical JSON) and of the study's own ``seed`` option when it gives one,
+    so it depends on nothing but the subject (and that seed)."""
     doc = {"height": float(spec["height"]), "mass": float(spec["mass"]), "sex": str(spec["sex"]),
            "overrides": {str(k): float(v) for k, v in sorted(dict(spec.get("overrides", {})).items())}}
+    if study is not None:
+        doc["study"] = int(study)
     digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode("utf-8")).digest()
     return int.from_bytes(digest[:8], "big") >> 1
 
@@ -260,14 +265,25 @@ def flatten_report(report: Mapping) -> dict:
     """The report's figures as ``{column: scalar}``.
 
     Nested dicts join their keys with dots (``spine_compression_peak.L5_S1``), tuples name their
-    parts by :data:`TUPLE_PARTS` (``spine_jolt_peak.L5_S1.rotational``) or index, each check gives
+    parts by :data:`TUPLE_PARTS` (``spine_jolt_peak.L5_S1.rotational``) or index (so do vectors of
+    up to :data:`MAX_VECTOR` values; longer arrays are series, not figures, and are left out), None
+    stays missing, each check gives
     ``check.<name>`` (its value) and ``check.<name>.passed``; ``not_computed`` becomes one text
     column (``label: reason; ...``, empty when every figure was computed).
     """
     out: dict = {}
 
     def put(prefix, v, parts=None):
-        if isinstance(v, Mapping):
+        if isinstance(v, np.ndarray):
+            if v.ndim == 0:
+                v = v.item()
+            elif v.ndim == 1 and v.size <= MAX_VECTOR:
+                v = v.tolist()
+            else:
+                return  # a series over the run is not a figure
+        if v is None:
+            out[prefix] = None  # a figure the run did not reach (missing in the frame)
+        elif isinstance(v, Mapping):
             for k, x in v.items():
                 put(f"{prefix}.{k}", x, parts)
         elif isinstance(v, (tuple, list)):
@@ -432,7 +448,9 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
     cache : the build folder (default: :func:`hbe_sym.codegen.build.cache_dir`); the workers
         load the build from there.
     progress : a tqdm bar over the subjects.
-    **options : the scenario's options (``peak_g=12.0``, ``run_time=0.1``, ...).
+    **options : the scenario's options (``peak_g=12.0``, ``run_time=0.1``, ...). For a scenario
+        that takes ``seed`` (``stand``'s noise), ``seed`` is the study's: each subject runs with
+        :func:`subject_seed` of its inputs and that seed.
 
     Returns
     -------
@@ -466,8 +484,13 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
         takes_seed = "seed" in inspect.signature(fn).parameters
     except (TypeError, ValueError):  # pragma: no cover
         takes_seed = False
+    # a seed given to a scenario that takes one is the study's: each subject's is derived from it
+    options = dict(options)
+    study = options.pop("seed", None) if takes_seed else None
+    if study is not None and (isinstance(study, bool) or not isinstance(study, (int, np.integer)) or study < 0):
+        raise ValueError(f"scenario {name}: seed must be a non-negative integer, got {study!r}")
     tasks = [{"index": i, "spec": {k: s[k] for k in ("height", "mass", "sex", "overrides")},
-              "seed": subject_seed(s), "fn": fn, "options": options, "cache": cache, "takes_seed": takes_seed}
+              "seed": subject_seed(s, study), "fn": fn, "options": options, "cache": cache, "takes_seed": takes_seed}
              for i, s in enumerate(specs)]
 
     # the build, made or loaded once here before anything runs, so no worker compiles
@@ -514,6 +537,7 @@ def run(scenario, subjects, client: Any = None, *, workers: int | None = None, c
     # the options as plain values (a pulse table is named, not copied with every frame operation)
     df.attrs["options"] = {k: v if isinstance(v, (bool, int, float, str, type(None))) else type(v).__name__
                            for k, v in options.items()}
+    df.attrs["seed"] = study
     return df
 
 

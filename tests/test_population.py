@@ -199,6 +199,12 @@ def test_seeds_follow_the_subject_not_its_place(full_body):
     for c in ("own", "glob"):
         assert list(a[c]) == list(b[c])[::-1]
     assert a.loc[0, "seed"] == population.subject_seed({"height": 1.7, "mass": 70.0, "sex": "male"})
+    # a study's own seed: each subject's is derived from it and the subject, as reproducibly
+    c, d = (population.run(_fake_scenario, table, client="serial", progress=False, seed=5) for _ in range(2))
+    assert list(c["own"]) == list(d["own"]) and not set(c["seed"]) & set(a["seed"])
+    assert c.loc[1, "seed"] == population.subject_seed({"height": 1.8, "mass": 70.0, "sex": "male"}, 5)
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        population.run(_fake_scenario, table, client="serial", seed=-1)
     assert a.loc[0, "m"] == pytest.approx(70.0, rel=1e-12)
 
 
@@ -210,6 +216,12 @@ def _nested_scenario(model, **kw):
               "checks": {"energy_balance": {"value": 0.01, "limit": 0.05, "passed": True, "meaning": "m"}},
               "not_computed": {"HIC15": "too short"} if heavy else {}}
     return scenarios.ScenarioResult("nested", None, report)
+
+
+def test_flatten_report_scalars_vectors_series_and_none():
+    flat = population.flatten_report({"fell_time": None, "com_margin": np.arange(100.0), "grf": np.array([1.0, 2.0]),
+                                      "peak": np.float64(3.0), "fell": np.bool_(False), "not_computed": {}})
+    assert flat == {"fell_time": None, "grf.0": 1.0, "grf.1": 2.0, "peak": 3.0, "fell": False, "not_computed": ""}
 
 
 def test_nested_figures_become_columns(full_body):
