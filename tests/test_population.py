@@ -21,8 +21,6 @@ from hbe_sym import population, scenarios
 from hbe_sym.body.subject import Subject
 from hbe_sym.cli import main
 
-distributed = pytest.importorskip("distributed")
-
 #: a short ejection: 10 ms of a 5 ms pulse after the 20 ms settle (about 0.5 s of wall a subject)
 SHORT = dict(run_time=0.01, duration=0.005, dt=1e-4, record_every=2e-4)
 #: the columns that say where and how long a row ran (not part of its report)
@@ -53,6 +51,8 @@ def serial(full_body):
 def client(full_body):
     import logging
 
+    # the cluster tests need Dask (in the [test] extra); the rest run without it
+    distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                        dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                        silence_logs=logging.CRITICAL)
