@@ -364,7 +364,7 @@ def jump_kick(model, duration: float = 0.0, dt: float = 1e-4, omega: float = 30.
 
 
 def stand(model, duration: float = 10.0, noise: float = 2.0, push: Any = None, dt: float = 2.5e-4,
-          omega: float = 30.0, reflexes: bool = True, balance: bool = True, seed: int = 0,
+          omega: float = 30.0, reflexes: bool = True, balance: bool = False, seed: int = 0,
           record_every: float = 0.01, progress: Any = None) -> ScenarioResult:
     """Quiet standing on the ground: the cerebellar controller holds the settled posture's
     rotations (torque-driven), the root and discs passive, in quiet stance
