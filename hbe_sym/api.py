@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from .body.model import Model, ModelError
 from .codegen import build_library
 from .codegen.build import DEFAULT_FLAGS, Library
 
-__all__ = ["build", "CompiledModel", "load_model"]
+__all__ = ["build", "CompiledModel", "load_model", "ExternalForce", "PointKinematics"]
 
 
 def load_model(source: Any = None) -> Model:
@@ -53,7 +54,9 @@ def load_model(source: Any = None) -> Model:
 _LABELS = {"fd": "forward_dynamics", "id": "inverse_dynamics", "M": "mass_matrix", "coriolis": "coriolis",
            "gravity": "gravity_forces", "energy": "kinetic_energy/potential_energy", "hamiltonian": "hamiltonian",
            "hamilton": "hamilton", "fk": "forward_kinematics", "com": "com", "hd": "hybrid_dynamics",
-           "hd_dot": "hybrid_dynamics_derivative", "joint_X": "joint_transform", "joint_S": "joint_motion_subspace"}
+           "hd_dot": "hybrid_dynamics_derivative", "joint_X": "joint_transform", "joint_S": "joint_motion_subspace",
+           "id_ext": "inverse_dynamics", "joint_wrench": "joint_reactions", "crba_data": "jacobian",
+           "body_state": "point_kinematics", "body_kin": "point_kinematics"}
 
 
 class CompiledModel:
@@ -89,6 +92,13 @@ class CompiledModel:
         self._cv, self._g, self._energy = f["coriolis"], f["gravity"], f["energy"]
         self._H, self._ham, self._fk, self._com = f["hamiltonian"], f["hamilton"], f["fk"], f["com"]
         self._hd, self._hd_dot = f["hd"], f["hd_dot"]
+        # the simulator's own RNEA with external wrenches and its joint wrenches (the "sim"
+        # family): the same compiled definitions as a run's Result.joint_wrench
+        self._id_ext, self._wrench = f["id_ext"], f["joint_wrench"]
+        # per body: world joint origin and the six world axes (the mass matrix's kernel), the
+        # body states and the centre-of-mass kinematics with accelerations (the record's)
+        self._crba_data, self._body_state, self._body_kin = f["crba_data"], f["body_state"], f["body_kin"]
+        self._jac_cols = {}
         for short, label in _LABELS.items():
             if short in f:
                 f[short].label = label
@@ -147,11 +157,34 @@ class CompiledModel:
             return self._fd(q, v, tau, self.params)
         return self._fd(q, v, tau, self.params, threads=threads)
 
-    def inverse_dynamics(self, q, v, a, *, threads=None) -> np.ndarray:
-        """Generalized forces τ = M(q) a + C(q, v) v + g(q); (nv,) or (N, nv)."""
-        if threads is None:
-            return self._id(q, v, a, self.params)
-        return self._id(q, v, a, self.params, threads=threads)
+    def inverse_dynamics(self, q, v, a, fext=None, *, threads=None) -> np.ndarray:
+        """Generalized forces τ = M(q) a + C(q, v) v + g(q) − Σ_b J_bᵀ f_b; (nv,) or (N, nv).
+
+        ``fext``: the external wrenches f_b applied ON the bodies, in the convention of
+        :meth:`hybrid_dynamics` and the simulator: (nbody, 6) or (N, nbody, 6), force first,
+        body axes, about the body origin; or an :class:`ExternalForce` (a force plate's world
+        force and free moment at a world point) or a list of them, converted once and exactly
+        by :meth:`external_wrenches`. None: no external force (the plain RNEA, slightly faster).
+        """
+        if fext is None:
+            if threads is None:
+                return self._id(q, v, a, self.params)
+            return self._id(q, v, a, self.params, threads=threads)
+        args = (q, v, a, self._fext(fext, q, "inverse_dynamics", "fext"), self.params)
+        return self._id_ext(*args) if threads is None else self._id_ext(*args, threads=threads)
+
+    def joint_reactions(self, q, v, a, fext=None, *, threads=None) -> np.ndarray:
+        """The wrench each joint transmits from its parent to its child body, (nbody, 6) or
+        (N, nbody, 6) in ``joint_names`` order: force (N) then torque (N m), about the child
+        origin (the joint centre), in joint-frame axes (the child's body axes rotated by the
+        joint's rotation A). The same compiled function and convention as a run's
+        ``Result.joint_wrench``: the RNEA's f_i = I_i a_i + v_i ×* I_i v_i − f_ext,i plus what
+        the children take (Featherstone 2008, Table 5.1), gravity included as the base's
+        upward acceleration. ``fext`` as in :meth:`inverse_dynamics`.
+        """
+        args = (q, v, a, self._fext(fext, q, "joint_reactions", "fext"), self.params)
+        out = self._wrench(*args) if threads is None else self._wrench(*args, threads=threads)
+        return out.reshape(out.shape[:-1] + (self.model.nbody, 6))
 
     def mass_matrix(self, q, *, threads=None) -> np.ndarray:
         """Joint-space inertia M(q); (nv, nv) or (N, nv, nv)."""
@@ -194,16 +227,221 @@ class CompiledModel:
         return self._hd_dot(*args) if threads is None else self._hd_dot(*args, threads=threads)
 
     def _fext(self, fext, q, label="fext", name="fext"):
-        """External wrenches (nbody, 6) or (N, nbody, 6) as the flat rows the C functions take."""
+        """External wrenches (nbody, 6) or (N, nbody, 6), or :class:`ExternalForce` items, as the
+        flat rows the C functions take."""
         nb = self.model.nbody
         if fext is None:
             shape = np.shape(q)[:-1] + (6 * nb,)
             return np.zeros(shape)
-        f = _float_array(fext, label, name, f"({nb}, 6) or (N, {nb}, 6)")
+        if isinstance(fext, ExternalForce) or (isinstance(fext, (list, tuple)) and fext
+                                                and all(isinstance(e, ExternalForce) for e in fext)):
+            f = self.external_wrenches(q, fext, label=label)
+        else:
+            f = _float_array(fext, label, name, f"({nb}, 6) or (N, {nb}, 6), or ExternalForce items")
         if f.ndim not in (2, 3) or f.shape[-2:] != (nb, 6):
             raise ValueError(f"{label}: {name} must have shape ({nb}, 6) or (N, {nb}, 6) (a wrench per body, "
-                             f"force first); got {f.shape}")
+                             f"force first), or be ExternalForce items; got {f.shape}")
+        if not np.all(np.isfinite(f)):
+            bad = np.argwhere(~np.isfinite(f))[0]
+            raise ValueError(f"{label}: {name} has a non-finite entry {f[tuple(bad)]} at index {tuple(int(k) for k in bad)} "
+                             f"(body {self.model.body_names[int(bad[-2])]!r})")
         return f.reshape(f.shape[:-2] + (6 * nb,))
+
+    def external_wrenches(self, q, forces, *, label: str = "external_wrenches") -> np.ndarray:
+        """The body wrenches, in the convention ``fext`` takes, of :class:`ExternalForce` items.
+
+        For a force F and a free moment M in the world, at a world point c, on a body with world
+        pose (R, o): f = Rᵀ F, n = Rᵀ (M + (c − o) × F) (the same wrench moved from c to the body
+        origin and turned into body axes: exact, once). For ``frame="body"`` the force, the
+        moment and the point are in the body's (or the named frame's) axes already.
+
+        Returns
+        -------
+        (nbody, 6), or (N, nbody, 6) when ``q`` or any force is batched; forces on the same body add.
+        """
+        items = [forces] if isinstance(forces, ExternalForce) else list(forces)
+        for e in items:
+            if not isinstance(e, ExternalForce):
+                raise TypeError(f"{label}: expected ExternalForce items, got {type(e).__name__}")
+        nb, nq = self.model.nbody, self.model.nq
+        qa = _float_array(q, label, "q", f"({nq},) or (N, {nq})")
+        if qa.ndim not in (1, 2) or qa.shape[-1] != nq:
+            raise ValueError(f"{label}: q must have shape ({nq},) or (N, {nq}); got {qa.shape}")
+        batch = qa.shape[:-1]
+        for e in items:
+            try:
+                batch = np.broadcast_shapes(batch, e.batch_shape)
+            except ValueError:
+                raise ValueError(f"{label}: {e.describe()} has {e.batch_shape[0]} samples, q has {qa.shape[0]}") from None
+        pose = self.forward_kinematics(qa) if any(e.frame == "world" for e in items) else None
+        out = np.zeros(batch + (nb, 6))
+        for e in items:
+            b, Roff, poff = self._frame(e.body, label)
+            F, M = e.force, e.moment
+            if e.frame == "world":
+                R, o = pose[..., b, :3, :3], pose[..., b, :3, 3]
+                c = e.point if not isinstance(e.point, str) else \
+                    o + np.einsum("...ij,j->...i", R, self._named_point(b, e.point, label))
+                Rt = np.swapaxes(R, -1, -2)
+                f = np.einsum("...ij,...j->...i", Rt, F)
+                n = np.einsum("...ij,...j->...i", Rt, M + np.cross(c - o, F))
+            else:
+                # the frame's axes to the body's
+                p = self._named_point(b, e.point, label) if isinstance(e.point, str) else \
+                    poff + np.einsum("ij,...j->...i", Roff, e.point)
+                f = np.einsum("ij,...j->...i", Roff, F)
+                n = np.einsum("ij,...j->...i", Roff, M) + np.cross(p, f)
+            out[..., b, :3] += f
+            out[..., b, 3:] += n
+        return out
+
+    # -- bodies, frames and points ------------------------------------------------------------
+    def _frame(self, name, label: str) -> tuple:
+        """(body index, R, p) of a body (identity) or a fixed frame merged into its body."""
+        m = self.model
+        if isinstance(name, str):
+            if name in m.body_names:
+                return m.body_names.index(name), np.eye(3), np.zeros(3)
+            if name in m.frame_names:
+                k = m.frame_names.index(name)
+                if int(m.frame_body[k]) < 0:
+                    raise ValueError(f"{label}: frame {name!r} is fixed to the world, not to a body")
+                return int(m.frame_body[k]), m.frame_rot[k], m.frame_pos[k]
+        import difflib
+
+        near = difflib.get_close_matches(str(name), m.body_names + m.frame_names, n=3)
+        raise ValueError(f"{label}: no body or frame named {name!r} in model {m.name!r}"
+                         + (f"; did you mean {' or '.join(map(repr, near))}?" if near else ""))
+
+    def _named_point(self, b: int, name: str, label: str) -> np.ndarray:
+        """A named point's position in body ``b``'s frame (a site of the model)."""
+        m = self.model
+        if name not in m.site_names:
+            import difflib
+
+            near = difflib.get_close_matches(name, m.site_names, n=3)
+            raise ValueError(f"{label}: no point named {name!r} in model {m.name!r}"
+                             + (f"; did you mean {' or '.join(map(repr, near))}?" if near else ""))
+        k = m.site_names.index(name)
+        if int(m.site_body[k]) != b:
+            raise ValueError(f"{label}: point {name!r} is on body {m.body_names[int(m.site_body[k])]!r}, "
+                             f"not on {m.body_names[b]!r}")
+        return np.array(m.site_pos[k], float)
+
+    def _local_point(self, body, point, label: str) -> tuple:
+        """(body index, frame rotation in the body, point in the body frame) of ``point`` given in
+        ``body``'s (a body's or a frame's) coordinates, or a named point."""
+        b, Roff, poff = self._frame(body, label)
+        if isinstance(point, str):
+            return b, Roff, self._named_point(b, point, label)
+        p = _float_array(point, label, "point", "(3,)")
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"{label}: point must be 3 finite numbers (m, in the frame of {body!r}) or a point "
+                             f"name; got {point!r}")
+        return b, Roff, poff + Roff @ p
+
+    def point_names(self, body=None) -> tuple:
+        """The model's named points (markers, landmarks, contact sites), all or on one body."""
+        m = self.model
+        if body is None:
+            return m.site_names
+        b = self._frame(body, "point_names")[0]
+        return tuple(n for n, k in zip(m.site_names, m.site_body) if int(k) == b)
+
+    def body_pose(self, q, body) -> np.ndarray:
+        """World placement of a body's (or a fixed frame's) frame as a 4×4 matrix, (4, 4) or (N, 4, 4)."""
+        b, Roff, poff = self._frame(body, "body_pose")
+        T = self.forward_kinematics(q)[..., b, :, :]
+        off = np.eye(4)
+        off[:3, :3], off[:3, 3] = Roff, poff
+        return T @ off
+
+    def point_positions(self, q, names=None) -> np.ndarray:
+        """World positions of named points, (npoint, 3) or (N, npoint, 3), in ``names`` order
+        (default every named point, ``model.site_names``)."""
+        m = self.model
+        names = m.site_names if names is None else ([names] if isinstance(names, str) else list(names))
+        idx = []
+        for n in names:
+            if n not in m.site_names:
+                self._named_point(0, n, "point_positions")  # raises naming it
+            idx.append(m.site_names.index(n))
+        T = self.forward_kinematics(q)
+        bodies = np.asarray(m.site_body, int)[idx]
+        R, o = T[..., bodies, :3, :3], T[..., bodies, :3, 3]
+        return o + np.einsum("...kij,kj->...ki", R, np.asarray(m.site_pos, float)[idx].reshape(-1, 3))
+
+    def _columns(self, b: int) -> tuple:
+        """The free coordinates moving body b: (coordinate indices, their joint, their slot 0..5)."""
+        if b not in self._jac_cols:
+            m = self.model
+            cols, joints, slots = [], [], []
+            for j in reversed(m.ancestors(b)):
+                o = int(m.joint_qadr[j])
+                for s in np.flatnonzero(m.joint_dofmask[j]):
+                    cols.append(o)
+                    joints.append(j)
+                    slots.append(int(s))
+                    o += 1
+            self._jac_cols[b] = (np.array(cols, int), np.array(joints, int), np.array(slots, int))
+        return self._jac_cols[b]
+
+    def jacobian(self, q, body, point=(0.0, 0.0, 0.0), frame: str = "world") -> np.ndarray:
+        """The Jacobian of a body point: [v_P; ω] = J(q) v, (6, nv) or (N, 6, nv), linear rows first.
+
+        ``point``: 3 numbers in the frame of ``body`` (a body or a fixed frame; default its
+        origin), or the name of a point on it. ``frame="world"``: v_P, the point's velocity, and
+        ω in world axes (Pinocchio's LOCAL_WORLD_ALIGNED of a frame at the point); ``"local"``:
+        both in the body's (frame's) axes (Pinocchio's LOCAL). Assembled from the compiled
+        per-joint world axes and origins: a translation's column is its axis e, a rotation's
+        (e × (P − o_j), e) with o_j the joint centre (Featherstone 2008, eq. 4.x; Murray, Li &
+        Sastry 1994, sec. 3.4).
+        """
+        if frame not in ("world", "local"):
+            raise ValueError(f"jacobian: frame must be \"world\" or \"local\", got {frame!r}")
+        b, Roff, pl = self._local_point(body, point, "jacobian")
+        nb, nv = self.model.nbody, self.model.nv
+        data = self._crba_data(q, self.params)
+        data = data.reshape(data.shape[:-1] + (nb, -1))
+        T = self.forward_kinematics(q)
+        R, o = T[..., b, :3, :3], T[..., b, :3, 3]
+        P = o + np.einsum("...ij,j->...i", R, pl)
+        cols, joints, slots = self._columns(b)
+        axis = data[..., joints[:, None], 3 + 3 * slots[:, None] + np.arange(3)]
+        origin = data[..., joints, :3]
+        rot = (slots >= 3)[:, None]
+        lin = np.where(rot, np.cross(axis, P[..., None, :] - origin), axis)
+        ang = np.where(rot, axis, 0.0)
+        J = np.zeros(data.shape[:-2] + (6, nv))
+        J[..., :3, cols] = np.swapaxes(lin, -1, -2)
+        J[..., 3:, cols] = np.swapaxes(ang, -1, -2)
+        if frame == "local":
+            Rt = np.swapaxes(R @ Roff, -1, -2)
+            J[..., :3, :] = Rt @ J[..., :3, :]
+            J[..., 3:, :] = Rt @ J[..., 3:, :]
+        return J
+
+    def point_kinematics(self, q, v, body, point=(0.0, 0.0, 0.0), a=None) -> "PointKinematics":
+        """World position, velocity and (given ``a``) acceleration of a body point: (3,) each or
+        (N, 3). Exact, from the compiled body states (R, o, v_o, ω) and, with ``a``, the
+        centre-of-mass kinematics of the record (a_c, ω̇): for r = P − c,
+        a_P = a_c + ω̇ × r + ω × (ω × r).
+        ``point`` as in :meth:`jacobian`."""
+        b, _, pl = self._local_point(body, point, "point_kinematics")
+        nb = self.model.nbody
+        st = self._body_state(q, v, self.params)
+        st = st.reshape(st.shape[:-1] + (nb, 18))[..., b, :]
+        R = st[..., :9].reshape(st.shape[:-1] + (3, 3))
+        o, vo, w = st[..., 9:12], st[..., 12:15], st[..., 15:18]
+        r = np.einsum("...ij,j->...i", R, pl)
+        x, xd = o + r, vo + np.cross(w, r)
+        if a is None:
+            return PointKinematics(x, xd, None)
+        kin = self._body_kin(q, v, a, self.params)
+        kin = kin.reshape(kin.shape[:-1] + (nb, 15))[..., b, :]
+        c, ac, alpha = kin[..., :3], kin[..., 6:9], kin[..., 12:15]
+        rc = x - c
+        return PointKinematics(x, xd, ac + np.cross(alpha, rc) + np.cross(w, np.cross(w, rc)))
 
     # -- energies and the Hamiltonian form ------------------------------------------------------
     def kinetic_energy(self, q, v, *, threads=None):
@@ -320,6 +558,70 @@ class CompiledModel:
         from .io.export import to_mjcf
 
         return to_mjcf(self.model, path, **kw)
+
+
+class PointKinematics(NamedTuple):
+    """A point's world position (m), velocity (m/s) and acceleration (m/s², None unless asked)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: Any
+
+
+@dataclass(frozen=True)
+class ExternalForce:
+    """An external force as a force plate gives it: a force and a free moment at a point.
+
+    Parameters
+    ----------
+    body : the body (or fixed frame) it acts on.
+    force : (3,) or (N, 3) N.
+    point : (3,) or (N, 3) m, where it acts (a centre of pressure), or the name of a point on
+        the body.
+    moment : (3,) or (N, 3) N m, the free moment (a couple; a force plate's T_z about its
+        vertical), default 0.
+    frame : ``"world"`` (force, moment and point in world axes; the default) or ``"body"``
+        (in the body's, or the named frame's, axes and coordinates).
+
+    The conversion to the body wrench the dynamics takes (force first, body axes, about the body
+    origin) is :meth:`CompiledModel.external_wrenches`: exact, done once per call.
+    """
+
+    body: str
+    force: Any
+    point: Any
+    moment: Any = (0.0, 0.0, 0.0)
+    frame: str = "world"
+
+    def __post_init__(self):
+        if not isinstance(self.body, str):
+            raise ValueError(f"ExternalForce: body must be a body name, got {self.body!r}")
+        if self.frame not in ("world", "body"):
+            raise ValueError(f"{self.describe()}: frame must be \"world\" or \"body\", got {self.frame!r}")
+        batch = ()
+        for key in ("force", "point", "moment"):
+            val = getattr(self, key)
+            if key == "point" and isinstance(val, str):
+                continue
+            arr = _float_array(val, self.describe(), key, "(3,) or (N, 3)")
+            if arr.ndim not in (1, 2) or arr.shape[-1] != 3:
+                raise ValueError(f"{self.describe()}: {key} must have shape (3,) or (N, 3); got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                bad = np.argwhere(~np.isfinite(arr))[0]
+                raise ValueError(f"{self.describe()}: {key} has a non-finite entry {arr[tuple(bad)]} at index "
+                                 f"{tuple(int(k) for k in bad)}")
+            try:
+                batch = np.broadcast_shapes(batch, arr.shape[:-1])
+            except ValueError:
+                raise ValueError(f"{self.describe()}: {key} has {arr.shape[0]} samples, the others "
+                                 f"{batch[0]}") from None
+            arr = arr.copy()
+            arr.setflags(write=False)
+            object.__setattr__(self, key, arr)
+        object.__setattr__(self, "batch_shape", batch)
+
+    def describe(self) -> str:
+        return f"ExternalForce(body={self.body!r})"
 
 
 def _float_array(x, label: str, name: str, expected: str) -> np.ndarray:

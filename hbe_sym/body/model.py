@@ -61,6 +61,13 @@ class BodySpec:
     mass : kg. com : (3,) m, centre of mass in the body frame.
     inertia : (3, 3) kg m², about the centre of mass, body axes.
     sequence : rotation sequence of the joint, a permutation of ``"xyz"``.
+    points : mapping name -> (3,) m, named points (markers, landmarks) in the body frame; they
+        become the model's sites (radius 0).
+
+    A body of zero mass with no free coordinate is a fixed frame: :meth:`Model.from_bodies`
+    merges it into its parent (its children and points move to the parent, its placement is
+    kept as a named frame, ``Model.frame_names``). A massless body with free coordinates has no
+    well-posed dynamics and is refused.
     """
 
     name: str
@@ -73,6 +80,7 @@ class BodySpec:
     com: Sequence[float] = (0.0, 0.0, 0.0)
     inertia: Any = None
     sequence: str = "xyz"
+    points: Any = None
 
 
 def _frozen(a: Any, dtype=float) -> np.ndarray:
@@ -155,6 +163,12 @@ class Model:
     site_body: Any = None
     site_pos: Any = None
     site_radius: Any = None
+    # fixed frames (massless bodies without free coordinates merged into their parent body):
+    # names, carrying body (-1: the world), placement in the carrying body's frame
+    frame_names: Any = ()
+    frame_body: Any = None
+    frame_pos: Any = None
+    frame_rot: Any = None
     # derived, filled in __post_init__
     joint_qadr: np.ndarray = field(init=False)
     joint_nq: np.ndarray = field(init=False)
@@ -302,6 +316,17 @@ class Model:
             if arr.shape != shape:
                 raise ModelError(f"{k} has shape {arr.shape}, expected {shape} (one per site)")
             set_(k, _frozen(arr, int if k == "site_body" else float))
+        names = tuple(self.frame_names or ())
+        nf = len(names)
+        set_("frame_names", names)
+        for k, shape, dt in (("frame_body", (nf,), int), ("frame_pos", (nf, 3), float), ("frame_rot", (nf, 3, 3), float)):
+            val = getattr(self, k)
+            arr = np.array(np.zeros(shape) if val is None else val, dtype=dt).reshape(shape)
+            set_(k, _frozen(arr, dt))
+        clash = [n for n in names if n in self.body_names]
+        if clash or len(set(names)) != nf:
+            raise ModelError(f"frame name {(clash or [n for n in names if names.count(n) > 1])[0]!r} "
+                             "appears twice or is a body's name")
         self._validate_physiology()
 
     def _validate_physiology(self):
@@ -457,6 +482,7 @@ class Model:
                     gravity: Sequence[float] = (0.0, 0.0, -9.81), subject: Any = None) -> "Model":
         """Build a model from :class:`BodySpec` items (parents before children)."""
         bodies = list(bodies)
+        bodies, frames, points = cls._merge_frames(bodies)
         index = {}
         parents, mask = [], []
         for i, b in enumerate(bodies):
@@ -473,6 +499,9 @@ class Model:
                 raise ModelError(f"joint {b.joint!r}: unknown coordinates {bad}; use {COORD_SUFFIXES}")
             mask.append([s in free for s in COORD_SUFFIXES])
         eye = np.eye(3)
+        for n, (body, _) in points.items():
+            if body == "world":
+                raise ModelError(f"point {n!r} is on a frame fixed to the world; put it on a body")
         return cls(
             name=name,
             body_names=[b.name for b in bodies],
@@ -487,7 +516,59 @@ class Model:
             gravity=gravity,
             subject=subject,
             joint_sequence=[b.sequence for b in bodies],
+            site_names=list(points), site_body=[index[b] for b, _ in points.values()],
+            site_pos=np.reshape([p for _, p in points.values()], (-1, 3)),
+            frame_names=list(frames), frame_body=[index.get(b, -1) for b, _, _ in frames.values()],
+            frame_pos=np.reshape([p for _, p, _ in frames.values()], (-1, 3)),
+            frame_rot=np.reshape([r for _, _, r in frames.values()], (-1, 3, 3)),
         )
+
+    @staticmethod
+    def _merge_frames(bodies: list) -> tuple:
+        """Merge every massless body without free coordinates (a fixed frame) into its parent.
+
+        A child of a frame F (placement (R_F, p_F) in F's parent) at (R_c, p_c) in F is placed at
+        (R_F R_c, p_F + R_F p_c) in F's parent; F's points x map to p_F + R_F x. Returns the kept
+        bodies (with their points removed), the frames name -> (carrying body or "world", p, R) and
+        the points name -> (body, (3,) position in its frame).
+        """
+        eye = np.eye(3)
+        place = {}   # frame name -> (carrying body, p, R) in the carrying body's frame
+        kept, points = [], {}
+        for b in bodies:
+            free = COORD_SUFFIXES if (isinstance(b.free, str) and b.free == "all") else tuple(b.free)
+            mass = float(b.mass)
+            if not np.isfinite(mass) or mass < 0:
+                raise ModelError(f"body {b.name!r}: mass {b.mass} kg must be positive and finite")
+            jr = eye if b.joint_rot is None else np.asarray(b.joint_rot, float)
+            jp = np.asarray(b.joint_pos, float)
+            if b.parent in place:
+                carrier, pp, pr = place[b.parent]
+                parent, jp, jr = carrier, pp + pr @ jp, pr @ jr
+            else:
+                parent = b.parent
+            if mass == 0.0:
+                if free:
+                    raise ModelError(f"body {b.name!r}: massless with free coordinates {list(free)}; its dynamics "
+                                     "is not well posed (give it a mass and inertia, or no free coordinates to "
+                                     "make it a fixed frame merged into its parent)")
+                if b.name in place or any(k.name == b.name for k in kept):
+                    raise ModelError(f"body name {b.name!r} appears twice")
+                place[b.name] = (parent, jp, jr)
+                for n, x in (b.points or {}).items():
+                    if str(n) in points:
+                        raise ModelError(f"point name {n!r} appears twice (on {points[str(n)][0]!r} and the frame "
+                                         f"{b.name!r})")
+                    points[str(n)] = (parent, jp + jr @ np.asarray(x, float))
+                continue
+            kept.append(dataclasses.replace(b, parent=parent, joint_pos=jp, joint_rot=jr, points=None))
+            for n, x in (b.points or {}).items():
+                if str(n) in points:
+                    raise ModelError(f"point name {n!r} appears twice (bodies {points[str(n)][0]!r} and {b.name!r})")
+                points[str(n)] = (b.name, np.asarray(x, float))
+        if not kept:
+            raise ModelError("the tree has no body with mass (only fixed massless frames)")
+        return kept, place, points
 
     def replace(self, **changes) -> "Model":
         """A copy with some fields changed (the model itself never changes)."""
@@ -598,6 +679,7 @@ class Model:
         new_index = {i: k for k, i in enumerate(idx)}
         root = idx[0]
         sites = [k for k, b in enumerate(self.site_body) if int(b) in new_index]
+        frames = [k for k, b in enumerate(self.frame_body) if int(b) in new_index]
         pick = lambda a: [a[i] for i in idx]  # noqa: E731
         return Model(
             name=name, body_names=pick(self.body_names),
@@ -611,7 +693,10 @@ class Model:
             joint_sequence=pick(self.joint_sequence), joint_sequence_alt=pick(self.joint_sequence_alt),
             site_names=[self.site_names[k] for k in sites], site_body=[new_index[int(self.site_body[k])] for k in sites],
             site_pos=np.reshape([self.site_pos[k] for k in sites], (-1, 3)),
-            site_radius=[self.site_radius[k] for k in sites])
+            site_radius=[self.site_radius[k] for k in sites],
+            frame_names=[self.frame_names[k] for k in frames], frame_body=[new_index[int(self.frame_body[k])] for k in frames],
+            frame_pos=np.reshape([self.frame_pos[k] for k in frames], (-1, 3)),
+            frame_rot=np.reshape([self.frame_rot[k] for k in frames], (-1, 3, 3)))
 
     def zero_pose(self) -> list:
         """World placement (R (3, 3), p (3,)) of every body frame at q = 0 (numpy)."""

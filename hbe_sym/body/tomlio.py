@@ -18,8 +18,23 @@ Example (a pendulum)::
     mass = 1.0                       # kg
     com = [0.0, 0.0, -0.5]           # m, body frame
     inertia = [0.0834, 0.0834, 0.0002, 0.0, 0.0, 0.0]   # kg m², Ixx Iyy Izz Ixy Ixz Iyz about the COM
+    points = {tip = [0.0, 0.0, -1.0], marker_1 = [0.02, 0.0, -0.5]}   # m, named points, body frame
 
-Bodies are listed parents first. Every error names the file, the body and the key; a key
+Bodies are listed parents first.
+
+* ``points``: named points (markers, landmarks) on the body, in its frame; they become the
+  model's sites (``Model.site_names``) that ``CompiledModel.jacobian``, ``point_kinematics``
+  and ``point_positions`` take by name. Names are unique over the file.
+* A fixed massless frame: ``mass = 0`` and ``free = []`` (``inertia`` may be left out). It is
+  merged into its parent: its children and points move to the parent with their placements
+  composed, and its name stays usable as a frame (``Model.frame_names``; ``body_pose``,
+  ``jacobian``). A massless body with free coordinates is refused (its dynamics is singular).
+* Planar shorthand: ``inertia = 0.05`` (one number, kg m²) is the moment of inertia about the
+  centre of mass for a body moving in a plane, about the plane's normal. It is stored as the
+  isotropic I·1, which for motion in the plane gives the same generalized forces and joint
+  reactions as any inertia that has the plane's normal as a principal axis of moment I (with
+  ω and ω̇ along the normal, I_c ω̇ = I ω̇ and ω × I_c ω = 0 either way); out-of-plane motion
+  sees a sphere-like body. Every error names the file, the body and the key; a key
 that is not one of the format's (a typo such as ``gravty``) is an error naming the file, the
 table and the key, with the closest known keys (:func:`check_keys`, shared by every TOML
 format of the package: tree, subject and motion files).
@@ -47,7 +62,7 @@ __all__ = ["load_tree", "save_tree", "read_toml", "check_keys", "TreeFileError"]
 _TOP_KEYS = {"model", "body"}
 _MODEL_KEYS = {"name", "gravity"}
 _BODY_KEYS = {"name", "parent", "joint", "free", "joint_pos", "joint_rot", "mass", "com", "inertia", "sequence",
-              "sequence_alt"}
+              "sequence_alt", "points"}
 
 
 class TreeFileError(ModelError):
@@ -122,7 +137,8 @@ def load_tree(path: str | Path) -> Model:
         if not isinstance(b, dict):
             raise TreeFileError(f"{where}: must be a table")
         check_keys(where, b, _BODY_KEYS)
-        for req in ("name", "parent", "mass", "inertia"):
+        massless = b.get("mass") == 0
+        for req in ("name", "parent", "mass") + (() if massless else ("inertia",)):
             if req not in b:
                 raise TreeFileError(f"{where}: missing key {req!r}")
         free = b.get("free", "all")
@@ -135,22 +151,38 @@ def load_tree(path: str | Path) -> Model:
             if not isinstance(val, str) or len(val) != 3 or sorted(val) != ["x", "y", "z"]:
                 raise TreeFileError(f"{where}.{key}: {val!r} is not a rotation sequence; expected a permutation "
                                     "of \"xyz\" (xyz, yzx, zxy, xzy, zyx, yxz)")
-        alts.append(b.get("sequence_alt", ""))
+        alts.append((str(b["name"]), b.get("sequence_alt", "")))
         mass = b["mass"]
         if isinstance(mass, bool) or not isinstance(mass, (int, float)):
             raise TreeFileError(f"{where}: mass must be a number, got {mass!r}")
+        points = b.get("points", {})
+        if not isinstance(points, dict):
+            raise TreeFileError(f"{where}.points: expected a table of name = [x, y, z], got {points!r}")
+        for n in points:
+            if not str(n).replace(".", "_").isidentifier():
+                raise TreeFileError(f"{where}.points: {n!r} is not a point name (letters, digits, _ and .)")
+        points = {str(n): _vec(f"{where}.points.{n}", x, 3) for n, x in points.items()}
+        inertia = b.get("inertia", 0.0 if massless else None)
+        if isinstance(inertia, (int, float)) and not isinstance(inertia, bool):
+            # the planar shorthand: the moment about the plane's normal, stored isotropic
+            if not math.isfinite(inertia) or inertia < 0 or (inertia == 0 and not massless):
+                raise TreeFileError(f"{where}.inertia: {inertia!r} must be a positive moment of inertia (kg m²)")
+            inertia = np.eye(3) * float(inertia)
+        else:
+            inertia = _matrix_or(f"{where}.inertia", inertia, "inertia")
         specs.append(BodySpec(
             name=str(b["name"]), parent=str(b["parent"]), joint=str(b.get("joint", b["name"])),
             free=COORD_SUFFIXES if free == "all" else tuple(free),
             joint_pos=_vec(f"{where}.joint_pos", b.get("joint_pos", [0.0, 0.0, 0.0]), 3),
             joint_rot=_matrix_or(f"{where}.joint_rot", b.get("joint_rot", [0.0, 0.0, 0.0]), "rot"),
             mass=float(mass), com=_vec(f"{where}.com", b.get("com", [0.0, 0.0, 0.0]), 3),
-            inertia=_matrix_or(f"{where}.inertia", b["inertia"], "inertia"), sequence=seq,
+            inertia=inertia, sequence=seq, points=points or None,
         ))
     try:
         model = Model.from_bodies(specs, name=str(head.get("name", path.stem)),
                                   gravity=_vec(f"{path}: model.gravity", head.get("gravity", [0.0, 0.0, -9.81]), 3))
-        return model.replace(joint_sequence_alt=alts) if any(alts) else model
+        alt = dict(alts)
+        return model.replace(joint_sequence_alt=[alt[n] for n in model.body_names]) if any(alt.values()) else model
     except ModelError as e:
         raise TreeFileError(f"{path}: {e}") from None
 
@@ -180,7 +212,15 @@ def save_tree(model: Model, path: str | Path, overwrite: bool = False) -> Path:
             body["sequence"] = model.joint_sequence[i]
         if model.joint_sequence_alt[i]:
             body["sequence_alt"] = model.joint_sequence_alt[i]
+        pts = {n: [float(x) for x in p] for n, k, p in zip(model.site_names, model.site_body, model.site_pos) if int(k) == i}
+        if pts:
+            body["points"] = pts
         bodies.append(body)
+    # fixed frames as massless bodies without free coordinates on their carrying body
+    for n, k, p, r in zip(model.frame_names, model.frame_body, model.frame_pos, model.frame_rot):
+        bodies.append({"name": n, "parent": "world" if int(k) < 0 else model.body_names[int(k)], "free": [],
+                       "joint_pos": [float(x) for x in p], "joint_rot": [[float(x) for x in row] for row in r],
+                       "mass": 0.0})
     doc = {"model": {"name": model.name, "gravity": [float(g) for g in model.gravity]}, "body": bodies}
     path.write_text(tomli_w.dumps(doc))
     return path
