@@ -7,10 +7,10 @@
 
 from ._version import __version__
 from .body import BodySpec, Model, ModelError  # noqa: E402
-from .api import CompiledModel, build, load_model  # noqa: E402
+from .api import CompiledModel, ExternalForce, build, load_model  # noqa: E402
 from .codegen import BuildError  # noqa: E402
 
-__all__ = ["Model", "BodySpec", "ModelError", "CompiledModel", "build", "load_model", "BuildError",
+__all__ = ["Model", "BodySpec", "ModelError", "CompiledModel", "ExternalForce", "build", "load_model", "BuildError",
            "Subject", "Simulator", "Environment", "Result", "SimulationError", "__version__"]
 
 
