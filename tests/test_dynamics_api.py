@@ -385,5 +385,6 @@ def test_bad_input_names_it(compiled_small):
         f = np.zeros((3, 6))
         f[1, 2] = np.inf
         cm.joint_reactions(q, v, a, f)
-    with pytest.raises(ValueError, match="inverse_dynamics.*q"):
+    # the compiled caller's own finiteness check (a FloatingPointError, as for every method)
+    with pytest.raises(FloatingPointError, match="inverse_dynamics: input 'q' is not finite at entry 0"):
         cm.inverse_dynamics(np.full(cm.nq, np.nan), v, a, np.zeros((3, 6)))

@@ -62,7 +62,8 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Subject", "Parameter", "ParameterSet", "SubjectError", "standing_origins", "seated_pose", "DATA_DIR"]
+__all__ = ["Subject", "Parameter", "ParameterSet", "SubjectError", "standing_origins", "seated_pose", "DATA_DIR",
+           "PLUG_IN_GAIT"]
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DELEVA = "de Leva 1996, J Biomech 29:1223, Table 4"
@@ -74,6 +75,15 @@ LIMB_BODIES = ("clavicle", "scapula", "upper_arm", "forearm", "hand", "thigh", "
 #: spine groups of each spinal joint (for passive and strength tables)
 _UPPER = ("sternoclavicular", "acromioclavicular", "glenohumeral", "elbow", "wrist")
 _LOWER = ("hip", "knee", "ankle", "metatarsophalangeal", "sacrococcygeal")
+#: Vicon Plug-in Gait marker names -> the subject's landmark points (markers on the skin over them)
+PLUG_IN_GAIT = {
+    **{f"{S}{m}": f"landmark.{s}.{p}" for S, s in (("L", "l"), ("R", "r")) for m, p in (
+        ("ASI", "asis"), ("PSI", "psis"), ("KNE", "knee_lateral"), ("ANK", "ankle_lateral"), ("HEE", "heel"),
+        ("TOE", "toe"), ("SHO", "acromion"), ("ELB", "elbow_lateral"), ("WRA", "wrist_radial"),
+        ("WRB", "wrist_ulnar"))},
+    **{f"{S}{m}HD": f"landmark.head.{s}.{p}" for S, s in (("L", "l"), ("R", "r")) for m, p in (("F", "front"), ("B", "back"))},
+    "C7": "landmark.c7",
+}
 #: de Leva trunk subsegment of each spinal body (level of the surface landmarks)
 TRUNK_SPLIT = {"upt": tuple(f"T{k}" for k in range(1, 10)),
                "mpt": ("T10", "T11", "T12", "L1", "L2", "L3"),
@@ -395,7 +405,9 @@ class Subject:
 
         Contact spheres ``contact.<name>`` on every body (their radii: :meth:`contact_spheres`),
         the foot-sole points ``contact.<side>.heel|mt1|mt5|toe_tip`` among them, belt routing
-        points ``belt.<name>`` and the landmark ``landmark.vertex``.
+        points ``belt.<name>``, and the anatomical landmarks ``landmark.<name>`` (the vertex, ASIS,
+        PSIS, femoral and humeral epicondyles, malleoli, heel, toe, acromion, wrist styloids, C7,
+        head; :data:`PLUG_IN_GAIT` maps the Plug-in Gait marker names to them).
         """
         return dict(self._points)
 
@@ -843,6 +855,67 @@ def _build(b: _Builder, H: float, M: float, sex: str):
                 radius[name] = D(f"{name}.radius", float(row["radius_H"]) * H, "m",
                                  f"derived: contact_sites.csv radius_H * subject.height ({row['source']})",
                                  f"radius of the contact sphere {row['description']}", "positive")
+
+    # anatomical landmarks where the standard marker sets put their markers (ISB recommendations,
+    # Wu et al. 2002 J Biomech 35:543 and 2005 J Biomech 38:981; Vicon Plug-in Gait marker
+    # placement: PLUG_IN_GAIT maps its names): bony points derived from the skeleton's own joint
+    # centres and segment lengths (de Leva 1996) and the widths of constants.csv, y mirrored
+    # (lateral is +y on the left); pelvis after Harrington et al. 2007 J Biomech 40:595 (hip
+    # centre = ASIS midpoint + (-0.24 PD - 9.9 mm, -0.30 PW - 10.9 mm) antero-posterior and
+    # vertical)
+    pd = D("segment.pelvis.depth", C["anthro.pelvis_depth"] * H, "m", "derived: anthro.pelvis_depth * subject.height",
+           "pelvis depth (ASIS midpoint to PSIS midpoint)", "positive")
+    asis_x = 0.24 * pd + 0.0099
+    asis_z = 0.30 * pw + 0.0109
+    harrington = "derived: Harrington et al. 2007 hip-centre regression inverted (0.24 PD + 9.9 mm forward, 0.30 PW + 10.9 mm up)"
+    for side in SIDES:
+        sg = _mirror(side)
+        x_heel, x_mtp, z_mtp = foot_geom[side]
+        ha = ankle_h[side]
+        lm = f"landmark.{side}."
+        point(lm + "asis", "pelvis", (asis_x, sg * pw / 2, asis_z),
+              f"{harrington}, +/- inter-ASIS width / 2", "anterior superior iliac spine")
+        point(lm + "psis", "pelvis", (asis_x - pd, sg * C["anthro.inter_psis_width"] * H / 2, asis_z),
+              "derived: the ASIS moved back by segment.pelvis.depth, +/- anthro.inter_psis_width * H / 2 "
+              "(PSIS at the ASIS height: pelvic tilt neglected)", "posterior superior iliac spine")
+        for what, body, length, width, desc in (
+                ("knee", f"thigh_{side}", L[f"thigh_{side}"], "knee_width", "femoral epicondyle"),
+                ("ankle", f"shank_{side}", L[f"shank_{side}"], "ankle_width", "malleolus"),
+                ("elbow", f"upper_arm_{side}", L[f"upper_arm_{side}"], "elbow_width", "humeral epicondyle")):
+            half = C[f"anthro.{width}"] * H / 2
+            for tag, sign in (("lateral", 1.0), ("medial", -1.0)):
+                point(f"{lm}{what}_{tag}", body, (0.0, sign * sg * half, -length),
+                      f"derived: the {what} centre (0, 0, -segment.{body}.length) +/- anthro.{width} * H / 2",
+                      f"{tag} {desc}")
+        half = C["anthro.wrist_width"] * H / 2
+        # palms forward: the radius (thumb side) is lateral
+        for tag, sign in (("radial", 1.0), ("ulnar", -1.0)):
+            point(f"{lm}wrist_{tag}", f"forearm_{side}", (0.0, sign * sg * half, -L[f"forearm_{side}"]),
+                  f"derived: the wrist centre (0, 0, -segment.forearm_{side}.length) +/- anthro.wrist_width * H / 2",
+                  f"{tag} styloid process")
+        # Plug-in Gait: the toe marker on the second metatarsal head, the heel marker on the
+        # calcaneus at the same height above the sole
+        z_dorsum = -ha + 2 * C["anthro.mtp_height"] * ha
+        point(lm + "toe", f"foot_{side}", (x_mtp, 0.0, z_dorsum),
+              "derived: over the MTP joint line on the dorsum, twice anthro.mtp_height * ankle height above the sole",
+              "second metatarsal head (dorsal)")
+        point(lm + "heel", f"foot_{side}", (x_heel, 0.0, z_dorsum),
+              "derived: back of the heel (anthro.heel_to_ankle * foot length behind the ankle) at the toe marker's height",
+              "posterior calcaneus")
+        point(lm + "acromion", f"scapula_{side}", (0.0, 0.0, 0.0),
+              "derived: the acromioclavicular joint centre (the scapula's origin)", "acromioclavicular joint")
+    # the skin over C7 and the head markers (temples, back of the head) on the contact spheres' surfaces
+    c7, r7 = points["contact.back.C7"][1], radius["contact.back.C7"]
+    point("landmark.c7", "C7", (c7[0] - r7, c7[1], c7[2]),
+          "derived: the surface of the contact.back.C7 sphere behind its centre", "spinous process of C7")
+    for side in SIDES:
+        sg = _mirror(side)
+        for tag, sphere, sx in (("front", "contact.head.forehead", 1.0), ("back", "contact.head.occiput", -1.0)):
+            c, r = points[sphere][1], radius[sphere]
+            point(f"landmark.head.{side}.{tag}", "head",
+                  (c[0] + sx * r * math.cos(math.radians(30.0)), sg * r * math.sin(math.radians(30.0)), c[2]),
+                  f"derived: the surface of the {sphere} sphere, 30 degrees to the side",
+                  f"{tag} head marker ({'temple' if tag == 'front' else 'back of the head'})")
 
     # -- the bodies --------------------------------------------------------------------------------
     specs = []
