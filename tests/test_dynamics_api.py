@@ -388,3 +388,53 @@ def test_bad_input_names_it(compiled_small):
     # the compiled caller's own finiteness check (a FloatingPointError, as for every method)
     with pytest.raises(FloatingPointError, match="inverse_dynamics: input 'q' is not finite at entry 0"):
         cm.inverse_dynamics(np.full(cm.nq, np.nan), v, a, np.zeros((3, 6)))
+
+
+# -- the subject's landmarks ---------------------------------------------------------------------------
+def test_subject_landmarks():
+    """The Plug-in Gait landmarks exist on the right bodies, mirror left to right, and agree with
+    the skeleton's own joint centres: Harrington et al. 2007's regression applied to the ASIS and
+    PSIS points gives back the model's hip centres, the epicondyles and malleoli straddle the
+    knee and ankle centres at their heights."""
+    from hbe_sym.body.subject import PLUG_IN_GAIT, Subject, _world_sites
+
+    s = Subject(height=1.62, mass=58.0, sex="female")
+    m = s.model()
+    W = dict(zip(m.site_names, _world_sites(m, np.zeros(m.nq))))
+    body = {n: m.body_names[k] for n, k in zip(m.site_names, m.site_body)}
+    assert all(v in W for v in PLUG_IN_GAIT.values()) and len(PLUG_IN_GAIT) == 25
+    assert body["landmark.l.knee_lateral"] == "thigh_l" and body["landmark.r.ankle_medial"] == "shank_r"
+    assert body["landmark.l.wrist_radial"] == "forearm_l" and body["landmark.c7"] == "C7"
+    for n in [k for k in W if k.startswith("landmark.l.")]:
+        r = W[n.replace(".l.", ".r.")]
+        assert np.allclose(W[n] * [1, -1, 1], r, atol=1e-12)
+        assert W[n][1] > 0
+    T = {b: t for b, t in zip(m.body_names, standing_frames(m))}
+    # Harrington et al. 2007: HJC = ASIS midpoint + (-0.24 PD - 9.9 mm, ±(0.33 PW + 7.3 mm), -0.30 PW - 10.9 mm)
+    asis_l, asis_r, psis_l, psis_r = (W[f"landmark.{s}.{p}"] for p in ("asis", "psis") for s in ("l", "r"))
+    pw = np.linalg.norm(asis_l - asis_r)
+    mid_a, mid_p = (asis_l + asis_r) / 2, (psis_l + psis_r) / 2
+    pd = np.linalg.norm(mid_a - mid_p)
+    hjc_l = mid_a + [-0.24 * pd - 0.0099, 0.33 * pw + 0.0073, -0.30 * pw - 0.0109]
+    assert np.allclose(hjc_l, T["thigh_l"][:3, 3], atol=1e-12)
+    for side in ("l", "r"):
+        for joint_body, lm in (("shank", "knee"), ("foot", "ankle"), ("forearm", "elbow"), ("hand", "wrist")):
+            centre = T[f"{joint_body}_{side}"][:3, 3]
+            a, b = (W[f"landmark.{side}.{lm}_{t}"] for t in
+                    (("radial", "ulnar") if lm == "wrist" else ("lateral", "medial")))
+            assert np.allclose((a + b) / 2, centre, atol=1e-12)
+            assert 0.04 < np.linalg.norm(a - b) < 0.11
+    # the malleoli at the ankle height (Winter 2009: 0.039 H), the heel and toe at one height
+    assert abs(W["landmark.l.ankle_lateral"][2] - 0.039 * 1.62) < 1e-12
+    assert abs(W["landmark.l.heel"][2] - W["landmark.l.toe"][2]) < 1e-12
+    assert W["landmark.l.toe"][0] - W["landmark.l.heel"][0] > 0.12
+
+
+def standing_frames(model):
+    """World 4×4 of every body at q = 0 from the model's placements (numpy)."""
+    out = []
+    for R, p in model.zero_pose():
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, p
+        out.append(T)
+    return out
