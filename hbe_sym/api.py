@@ -400,10 +400,40 @@ class CompiledModel:
         if frame not in ("world", "local"):
             raise ValueError(f"jacobian: frame must be \"world\" or \"local\", got {frame!r}")
         b, Roff, pl = self._local_point(body, point, "jacobian")
-        nb, nv = self.model.nbody, self.model.nv
+        data, T = self._jacobian_data(q)
+        J = self._assemble(data, T, b, pl)
+        if frame == "local":
+            Rt = np.swapaxes(T[..., b, :3, :3] @ Roff, -1, -2)
+            J[..., :3, :] = Rt @ J[..., :3, :]
+            J[..., 3:, :] = Rt @ J[..., 3:, :]
+        return J
+
+    def point_jacobians(self, q, names=None) -> np.ndarray:
+        """The world position Jacobians ∂x_P/∂q of named points (markers), (npoint, 3, nv) or
+        (N, npoint, 3, nv), in ``names`` order (default every named point): what a marker-based
+        inverse kinematics stacks. One evaluation of the compiled kernels for all points; each
+        is the linear block of :meth:`jacobian` at that point."""
+        m = self.model
+        names = m.site_names if names is None else ([names] if isinstance(names, str) else list(names))
+        idx = []
+        for n in names:
+            if n not in m.site_names:
+                self._named_point(0, n, "point_jacobians")  # raises naming it
+            idx.append(m.site_names.index(n))
+        data, T = self._jacobian_data(q)
+        out = np.zeros(data.shape[:-2] + (len(idx), 3, m.nv))
+        for k, s in enumerate(idx):
+            out[..., k, :, :] = self._assemble(data, T, int(m.site_body[s]), np.asarray(m.site_pos[s], float),
+                                               angular=False)
+        return out
+
+    def _jacobian_data(self, q) -> tuple:
+        """The compiled per-joint world origins and axes (nbody, 31) and the body poses."""
         data = self._crba_data(q, self.params)
-        data = data.reshape(data.shape[:-1] + (nb, -1))
-        T = self.forward_kinematics(q)
+        return data.reshape(data.shape[:-1] + (self.model.nbody, -1)), self.forward_kinematics(q)
+
+    def _assemble(self, data, T, b: int, pl, angular: bool = True) -> np.ndarray:
+        """[v_P; ω] columns (world axes) of the point ``pl`` (body frame) of body b."""
         R, o = T[..., b, :3, :3], T[..., b, :3, 3]
         P = o + np.einsum("...ij,j->...i", R, pl)
         cols, joints, slots = self._columns(b)
@@ -411,14 +441,10 @@ class CompiledModel:
         origin = data[..., joints, :3]
         rot = (slots >= 3)[:, None]
         lin = np.where(rot, np.cross(axis, P[..., None, :] - origin), axis)
-        ang = np.where(rot, axis, 0.0)
-        J = np.zeros(data.shape[:-2] + (6, nv))
+        J = np.zeros(data.shape[:-2] + ((6 if angular else 3), self.model.nv))
         J[..., :3, cols] = np.swapaxes(lin, -1, -2)
-        J[..., 3:, cols] = np.swapaxes(ang, -1, -2)
-        if frame == "local":
-            Rt = np.swapaxes(R @ Roff, -1, -2)
-            J[..., :3, :] = Rt @ J[..., :3, :]
-            J[..., 3:, :] = Rt @ J[..., 3:, :]
+        if angular:
+            J[..., 3:, cols] = np.swapaxes(np.where(rot, axis, 0.0), -1, -2)
         return J
 
     def point_kinematics(self, q, v, body, point=(0.0, 0.0, 0.0), a=None) -> "PointKinematics":

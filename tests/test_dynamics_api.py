@@ -236,6 +236,27 @@ def test_batched_kinematics(compiled_small):
                                                                       a=A[k]).acceleration)
 
 
+def test_point_jacobians_of_markers(leg):
+    """The stacked marker Jacobians (what inverse kinematics uses) are the per-point Jacobians'
+    linear rows and the derivative of the markers' positions (central differences)."""
+    q = np.array([0.4, 0.03, -0.7])
+    names = leg.point_names()
+    Jm = leg.point_jacobians(q)
+    X = leg.point_positions(q)
+    assert Jm.shape == (len(names), 3, leg.nv) and X.shape == (len(names), 3)
+    h = 1e-6
+    fd = np.stack([(leg.point_positions(q + h * e) - leg.point_positions(q - h * e)) / (2 * h)
+                   for e in np.eye(leg.nv)], axis=-1)
+    assert np.abs(fd).max() > 0.1 and np.abs(Jm - fd).max() < 1e-8
+    for k, n in enumerate(names):
+        body = leg.model.body_names[leg.model.site_body[k]]
+        assert np.array_equal(Jm[k], leg.jacobian(q, body, n)[:3])
+    Q = np.array([q, q + 0.1])
+    assert np.array_equal(leg.point_jacobians(Q, ["ankle_lat"])[1, 0], leg.point_jacobians(Q[1], "ankle_lat")[0])
+    with pytest.raises(ValueError, match="no point named 'ankle'"):
+        leg.point_jacobians(q, ["ankle"])
+
+
 # -- external forces as a force plate gives them ------------------------------------------------------
 def test_external_force_hand_computed(compiled_small):
     """The pendulum rotated by q = π/2 about x: R = R_x(π/2) maps body y to world z and body z
@@ -381,7 +402,7 @@ def test_bad_input_names_it(compiled_small):
                             ExternalForce("foot", np.ones((4, 3)), np.zeros(3)))
     with pytest.raises(ValueError, match=r"inverse_dynamics: fext must have shape \(3, 6\)"):
         cm.inverse_dynamics(q, v, a, np.zeros((3, 5)))
-    with pytest.raises(ValueError, match="fext has a non-finite entry .* body 'shank'"):
+    with pytest.raises(ValueError, match="fext has a non-finite entry inf .*body 'shank'"):
         f = np.zeros((3, 6))
         f[1, 2] = np.inf
         cm.joint_reactions(q, v, a, f)
