@@ -55,7 +55,7 @@ _LABELS = {"fd": "forward_dynamics", "id": "inverse_dynamics", "M": "mass_matrix
            "gravity": "gravity_forces", "energy": "kinetic_energy/potential_energy", "hamiltonian": "hamiltonian",
            "hamilton": "hamilton", "fk": "forward_kinematics", "com": "com", "hd": "hybrid_dynamics",
            "hd_dot": "hybrid_dynamics_derivative", "joint_X": "joint_transform", "joint_S": "joint_motion_subspace",
-           "id_ext": "inverse_dynamics", "joint_wrench": "joint_reactions", "crba_data": "jacobian",
+           "id_ext": "inverse_dynamics", "joint_wrench": "joint_reactions", "jac": "jacobian",
            "body_state": "point_kinematics", "body_kin": "point_kinematics"}
 
 
@@ -95,10 +95,9 @@ class CompiledModel:
         # the simulator's own RNEA with external wrenches and its joint wrenches (the "sim"
         # family): the same compiled definitions as a run's Result.joint_wrench
         self._id_ext, self._wrench = f["id_ext"], f["joint_wrench"]
-        # per body: world joint origin and the six world axes (the mass matrix's kernel), the
-        # body states and the centre-of-mass kinematics with accelerations (the record's)
-        self._crba_data, self._body_state, self._body_kin = f["crba_data"], f["body_state"], f["body_kin"]
-        self._jac_cols = {}
+        # a body point's Jacobian (templates/jac.c.j2, around the mass matrix's kernel), the body
+        # states and the centre-of-mass kinematics with accelerations (the record's)
+        self._jac, self._body_state, self._body_kin = f["jac"], f["body_state"], f["body_kin"]
         for short, label in _LABELS.items():
             if short in f:
                 f[short].label = label
@@ -171,7 +170,7 @@ class CompiledModel:
                 return self._id(q, v, a, self.params)
             return self._id(q, v, a, self.params, threads=threads)
         args = (q, v, a, self._fext(fext, q, "inverse_dynamics", "fext"), self.params)
-        return self._id_ext(*args) if threads is None else self._id_ext(*args, threads=threads)
+        return self._call_fext(self._id_ext, args, threads, "inverse_dynamics", fext)
 
     def joint_reactions(self, q, v, a, fext=None, *, threads=None) -> np.ndarray:
         """The wrench each joint transmits from its parent to its child body, (nbody, 6) or
@@ -183,7 +182,7 @@ class CompiledModel:
         upward acceleration. ``fext`` as in :meth:`inverse_dynamics`.
         """
         args = (q, v, a, self._fext(fext, q, "joint_reactions", "fext"), self.params)
-        out = self._wrench(*args) if threads is None else self._wrench(*args, threads=threads)
+        out = self._call_fext(self._wrench, args, threads, "joint_reactions", fext)
         return out.reshape(out.shape[:-1] + (self.model.nbody, 6))
 
     def mass_matrix(self, q, *, threads=None) -> np.ndarray:
@@ -228,11 +227,14 @@ class CompiledModel:
 
     def _fext(self, fext, q, label="fext", name="fext"):
         """External wrenches (nbody, 6) or (N, nbody, 6), or :class:`ExternalForce` items, as the
-        flat rows the C functions take."""
+        flat rows the C functions take (their finiteness is the compiled caller's check; see
+        :meth:`_call_fext`)."""
         nb = self.model.nbody
         if fext is None:
             shape = np.shape(q)[:-1] + (6 * nb,)
             return np.zeros(shape)
+        if type(fext) is np.ndarray and fext.dtype == np.float64 and fext.shape[-2:] == (nb, 6) and fext.ndim in (2, 3):
+            return fext.reshape(fext.shape[:-2] + (6 * nb,))
         if isinstance(fext, ExternalForce) or (isinstance(fext, (list, tuple)) and fext
                                                 and all(isinstance(e, ExternalForce) for e in fext)):
             f = self.external_wrenches(q, fext, label=label)
@@ -241,11 +243,21 @@ class CompiledModel:
         if f.ndim not in (2, 3) or f.shape[-2:] != (nb, 6):
             raise ValueError(f"{label}: {name} must have shape ({nb}, 6) or (N, {nb}, 6) (a wrench per body, "
                              f"force first), or be ExternalForce items; got {f.shape}")
-        if not np.all(np.isfinite(f)):
-            bad = np.argwhere(~np.isfinite(f))[0]
-            raise ValueError(f"{label}: {name} has a non-finite entry {f[tuple(bad)]} at index {tuple(int(k) for k in bad)} "
-                             f"(body {self.model.body_names[int(bad[-2])]!r})")
         return f.reshape(f.shape[:-2] + (6 * nb,))
+
+    def _call_fext(self, fn, args, threads, label, fext):
+        """Call a compiled function taking fext; a non-finite wrench is a ValueError naming its body."""
+        try:
+            return fn(*args) if threads is None else fn(*args, threads=threads)
+        except FloatingPointError:
+            f = np.asarray(args[3], float)
+            if not np.all(np.isfinite(f)):
+                nb = self.model.nbody
+                f = f.reshape(f.shape[:-1] + (nb, 6))
+                bad = np.argwhere(~np.isfinite(f))[0]
+                raise ValueError(f"{label}: fext has a non-finite entry {f[tuple(bad)]} at index "
+                                 f"{tuple(int(k) for k in bad)} (body {self.model.body_names[int(bad[-2])]!r})") from None
+            raise
 
     def external_wrenches(self, q, forces, *, label: str = "external_wrenches") -> np.ndarray:
         """The body wrenches, in the convention ``fext`` takes, of :class:`ExternalForce` items.
@@ -284,13 +296,13 @@ class CompiledModel:
                     o + np.einsum("...ij,j->...i", R, self._named_point(b, e.point, label))
                 Rt = np.swapaxes(R, -1, -2)
                 f = np.einsum("...ij,...j->...i", Rt, F)
-                n = np.einsum("...ij,...j->...i", Rt, M + np.cross(c - o, F))
+                n = np.einsum("...ij,...j->...i", Rt, M + _cross(c - o, F))
             else:
                 # the frame's axes to the body's
                 p = self._named_point(b, e.point, label) if isinstance(e.point, str) else \
                     poff + np.einsum("ij,...j->...i", Roff, e.point)
                 f = np.einsum("ij,...j->...i", Roff, F)
-                n = np.einsum("ij,...j->...i", Roff, M) + np.cross(p, f)
+                n = np.einsum("ij,...j->...i", Roff, M) + _cross(p, f)
             out[..., b, :3] += f
             out[..., b, 3:] += n
         return out
@@ -371,39 +383,26 @@ class CompiledModel:
         R, o = T[..., bodies, :3, :3], T[..., bodies, :3, 3]
         return o + np.einsum("...kij,kj->...ki", R, np.asarray(m.site_pos, float)[idx].reshape(-1, 3))
 
-    def _columns(self, b: int) -> tuple:
-        """The free coordinates moving body b: (coordinate indices, their joint, their slot 0..5)."""
-        if b not in self._jac_cols:
-            m = self.model
-            cols, joints, slots = [], [], []
-            for j in reversed(m.ancestors(b)):
-                o = int(m.joint_qadr[j])
-                for s in np.flatnonzero(m.joint_dofmask[j]):
-                    cols.append(o)
-                    joints.append(j)
-                    slots.append(int(s))
-                    o += 1
-            self._jac_cols[b] = (np.array(cols, int), np.array(joints, int), np.array(slots, int))
-        return self._jac_cols[b]
-
     def jacobian(self, q, body, point=(0.0, 0.0, 0.0), frame: str = "world") -> np.ndarray:
         """The Jacobian of a body point: [v_P; ω] = J(q) v, (6, nv) or (N, 6, nv), linear rows first.
 
         ``point``: 3 numbers in the frame of ``body`` (a body or a fixed frame; default its
         origin), or the name of a point on it. ``frame="world"``: v_P, the point's velocity, and
         ω in world axes (Pinocchio's LOCAL_WORLD_ALIGNED of a frame at the point); ``"local"``:
-        both in the body's (frame's) axes (Pinocchio's LOCAL). Assembled from the compiled
-        per-joint world axes and origins: a translation's column is its axis e, a rotation's
-        (e × (P − o_j), e) with o_j the joint centre (Featherstone 2008, eq. 4.x; Murray, Li &
-        Sastry 1994, sec. 3.4).
+        both in the body's (frame's) axes (Pinocchio's LOCAL). Compiled (templates/jac.c.j2):
+        from the per-joint world axes and centres, a translation's column is its axis e, a
+        rotation's (e × (P − o_j), e) with o_j the joint centre (Murray, Li & Sastry 1994,
+        sec. 3.4).
         """
         if frame not in ("world", "local"):
             raise ValueError(f"jacobian: frame must be \"world\" or \"local\", got {frame!r}")
         b, Roff, pl = self._local_point(body, point, "jacobian")
-        data, T = self._jacobian_data(q)
-        J = self._assemble(data, T, b, pl)
+        J = self._jac(q, self.params, np.array([float(b), *pl]))
+        J = J.reshape(J.shape[:-1] + (6, self.model.nv))
         if frame == "local":
-            Rt = np.swapaxes(T[..., b, :3, :3] @ Roff, -1, -2)
+            fk = self._fk(q, self.params)
+            R = fk[..., 12 * b: 12 * b + 9].reshape(fk.shape[:-1] + (3, 3))
+            Rt = np.swapaxes(R @ Roff, -1, -2)
             J[..., :3, :] = Rt @ J[..., :3, :]
             J[..., 3:, :] = Rt @ J[..., 3:, :]
         return J
@@ -411,8 +410,8 @@ class CompiledModel:
     def point_jacobians(self, q, names=None) -> np.ndarray:
         """The world position Jacobians ∂x_P/∂q of named points (markers), (npoint, 3, nv) or
         (N, npoint, 3, nv), in ``names`` order (default every named point): what a marker-based
-        inverse kinematics stacks. One evaluation of the compiled kernels for all points; each
-        is the linear block of :meth:`jacobian` at that point."""
+        inverse kinematics stacks. Each is the linear block of :meth:`jacobian` at that point
+        (one compiled call per point)."""
         m = self.model
         names = m.site_names if names is None else ([names] if isinstance(names, str) else list(names))
         idx = []
@@ -420,32 +419,17 @@ class CompiledModel:
             if n not in m.site_names:
                 self._named_point(0, n, "point_jacobians")  # raises naming it
             idx.append(m.site_names.index(n))
-        data, T = self._jacobian_data(q)
-        out = np.zeros(data.shape[:-2] + (len(idx), 3, m.nv))
+        nv = m.nv
+        out = None
         for k, s in enumerate(idx):
-            out[..., k, :, :] = self._assemble(data, T, int(m.site_body[s]), np.asarray(m.site_pos[s], float),
-                                               angular=False)
+            J = self._jac(q, self.params, np.array([float(m.site_body[s]), *m.site_pos[s]]))
+            J = J.reshape(J.shape[:-1] + (6, nv))[..., :3, :]
+            if out is None:
+                out = np.empty(J.shape[:-2] + (len(idx), 3, nv))
+            out[..., k, :, :] = J
+        if out is None:
+            out = np.empty(np.shape(q)[:-1] + (0, 3, nv))
         return out
-
-    def _jacobian_data(self, q) -> tuple:
-        """The compiled per-joint world origins and axes (nbody, 31) and the body poses."""
-        data = self._crba_data(q, self.params)
-        return data.reshape(data.shape[:-1] + (self.model.nbody, -1)), self.forward_kinematics(q)
-
-    def _assemble(self, data, T, b: int, pl, angular: bool = True) -> np.ndarray:
-        """[v_P; ω] columns (world axes) of the point ``pl`` (body frame) of body b."""
-        R, o = T[..., b, :3, :3], T[..., b, :3, 3]
-        P = o + np.einsum("...ij,j->...i", R, pl)
-        cols, joints, slots = self._columns(b)
-        axis = data[..., joints[:, None], 3 + 3 * slots[:, None] + np.arange(3)]
-        origin = data[..., joints, :3]
-        rot = (slots >= 3)[:, None]
-        lin = np.where(rot, np.cross(axis, P[..., None, :] - origin), axis)
-        J = np.zeros(data.shape[:-2] + ((6 if angular else 3), self.model.nv))
-        J[..., :3, cols] = np.swapaxes(lin, -1, -2)
-        if angular:
-            J[..., 3:, cols] = np.swapaxes(np.where(rot, axis, 0.0), -1, -2)
-        return J
 
     def point_kinematics(self, q, v, body, point=(0.0, 0.0, 0.0), a=None) -> "PointKinematics":
         """World position, velocity and (given ``a``) acceleration of a body point: (3,) each or
@@ -460,14 +444,14 @@ class CompiledModel:
         R = st[..., :9].reshape(st.shape[:-1] + (3, 3))
         o, vo, w = st[..., 9:12], st[..., 12:15], st[..., 15:18]
         r = np.einsum("...ij,j->...i", R, pl)
-        x, xd = o + r, vo + np.cross(w, r)
+        x, xd = o + r, vo + _cross(w, r)
         if a is None:
             return PointKinematics(x, xd, None)
         kin = self._body_kin(q, v, a, self.params)
         kin = kin.reshape(kin.shape[:-1] + (nb, 15))[..., b, :]
         c, ac, alpha = kin[..., :3], kin[..., 6:9], kin[..., 12:15]
         rc = x - c
-        return PointKinematics(x, xd, ac + np.cross(alpha, rc) + np.cross(w, np.cross(w, rc)))
+        return PointKinematics(x, xd, ac + _cross(alpha, rc) + _cross(w, _cross(w, rc)))
 
     # -- energies and the Hamiltonian form ------------------------------------------------------
     def kinetic_energy(self, q, v, *, threads=None):
@@ -584,6 +568,13 @@ class CompiledModel:
         from .io.export import to_mjcf
 
         return to_mjcf(self.model, path, **kw)
+
+
+def _cross(a, b) -> np.ndarray:
+    """a × b over the last axis (broadcast); several times faster than np.cross on small arrays."""
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
 
 
 class PointKinematics(NamedTuple):

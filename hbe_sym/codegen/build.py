@@ -394,6 +394,9 @@ def _generate(model, prefix: str, outdir: Path, submit=None) -> dict:
     # the mass matrix: template around the crba_data kernel
     (outdir / f"{prefix}_M.c").write_text(_render(model, prefix, "crba.c.j2"))
     add(f"{prefix}_M.c")
+    # a body point's world Jacobian: template around the same kernel and the poses
+    (outdir / f"{prefix}_jac.c").write_text(_render(model, prefix, "jac.c.j2"))
+    add(f"{prefix}_jac.c")
     # the simulator (templates/sim.c.j2): its sizes vary per run, so it is called raw
     (outdir / f"{prefix}_sim.c").write_text(_render(model, prefix, "sim.c.j2"))
     add(f"{prefix}_sim.c")
@@ -407,6 +410,9 @@ def _generate(model, prefix: str, outdir: Path, submit=None) -> dict:
                           "out": [[short[-1], len(outputs)]], "n_instructions": None}
     functions["M"] = {"symbol": f"{prefix}_M", "family": "crba", "in": [["q", model.nq], ["p", model.nparam]],
                       "out": [["M", model.nv * model.nv]], "n_instructions": None}
+    functions["jac"] = {"symbol": f"{prefix}_jac", "family": "crba",
+                        "in": [["q", model.nq], ["p", model.nparam], ["point", 4]],
+                        "out": [["J", 6 * model.nv]], "n_instructions": None}
     functions["sim"] = {"symbol": f"{prefix}_sim", "family": "sim", "raw": True, "in": [], "out": [],
                         "n_instructions": None}
     functions["passive"] = {"symbol": f"{prefix}_passive", "family": "sim", "raw": True, "in": [], "out": [],
