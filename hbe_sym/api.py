@@ -285,24 +285,27 @@ class CompiledModel:
                 batch = np.broadcast_shapes(batch, e.batch_shape)
             except ValueError:
                 raise ValueError(f"{label}: {e.describe()} has {e.batch_shape[0]} samples, q has {qa.shape[0]}") from None
-        pose = self.forward_kinematics(qa) if any(e.frame == "world" for e in items) else None
+        # raw poses: R row-major, then the origin, per body
+        pose = self._fk(qa, self.params) if any(e.frame == "world" for e in items) else None
         out = np.zeros(batch + (nb, 6))
         for e in items:
             b, Roff, poff = self._frame(e.body, label)
             F, M = e.force, e.moment
             if e.frame == "world":
-                R, o = pose[..., b, :3, :3], pose[..., b, :3, 3]
-                c = e.point if not isinstance(e.point, str) else \
-                    o + np.einsum("...ij,j->...i", R, self._named_point(b, e.point, label))
-                Rt = np.swapaxes(R, -1, -2)
-                f = np.einsum("...ij,...j->...i", Rt, F)
-                n = np.einsum("...ij,...j->...i", Rt, M + _cross(c - o, F))
+                Rt = pose[..., 12 * b: 12 * b + 9].reshape(pose.shape[:-1] + (3, 3)).swapaxes(-1, -2)
+                o = pose[..., 12 * b + 9: 12 * b + 12]
+                if isinstance(e.point, str):
+                    # a named point: the lever arm is the point itself in body axes
+                    f = (Rt @ F[..., None])[..., 0]
+                    n = (Rt @ M[..., None])[..., 0] + _cross(self._named_point(b, e.point, label), f)
+                else:
+                    f = (Rt @ F[..., None])[..., 0]
+                    n = (Rt @ (M + _cross(e.point - o, F))[..., None])[..., 0]
             else:
                 # the frame's axes to the body's
-                p = self._named_point(b, e.point, label) if isinstance(e.point, str) else \
-                    poff + np.einsum("ij,...j->...i", Roff, e.point)
-                f = np.einsum("ij,...j->...i", Roff, F)
-                n = np.einsum("ij,...j->...i", Roff, M) + _cross(p, f)
+                p = self._named_point(b, e.point, label) if isinstance(e.point, str) else poff + e.point @ Roff.T
+                f = F @ Roff.T
+                n = M @ Roff.T + _cross(p, f)
             out[..., b, :3] += f
             out[..., b, 3:] += n
         return out
