@@ -459,3 +459,14 @@ def standing_frames(model):
         T[:3, :3], T[:3, 3] = R, p
         out.append(T)
     return out
+
+
+def test_tree_file_keeps_the_subjects_points(tmp_path):
+    """A subject saved as a tree keeps its named points, contact spheres' radii included."""
+    from hbe_sym.body.subject import Subject
+
+    m = Subject().model()
+    back = load_tree(save_tree(m, tmp_path / "subject.toml"))
+    table = lambda x: {n: (int(k), tuple(p), r) for n, k, p, r in  # noqa: E731
+                       zip(x.site_names, x.site_body, x.site_pos, x.site_radius)}
+    assert table(back) == table(m) and (m.site_radius > 0).sum() > 50

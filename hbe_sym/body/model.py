@@ -61,8 +61,8 @@ class BodySpec:
     mass : kg. com : (3,) m, centre of mass in the body frame.
     inertia : (3, 3) kg m², about the centre of mass, body axes.
     sequence : rotation sequence of the joint, a permutation of ``"xyz"``.
-    points : mapping name -> (3,) m, named points (markers, landmarks) in the body frame; they
-        become the model's sites (radius 0).
+    points : mapping name -> (3,) m, named points (markers, landmarks) in the body frame, or
+        name -> ((3,), radius) for a sphere (a contact site); they become the model's sites.
 
     A body of zero mass with no free coordinate is a fixed frame: :meth:`Model.from_bodies`
     merges it into its parent (its children and points move to the parent, its placement is
@@ -81,6 +81,13 @@ class BodySpec:
     inertia: Any = None
     sequence: str = "xyz"
     points: Any = None
+
+
+def _point_spec(x) -> tuple:
+    """A named point's (position (3,), radius): from (x, y, z) or ((x, y, z), radius)."""
+    if len(x) == 2 and np.ndim(x[0]) == 1:
+        return np.asarray(x[0], float), float(x[1])
+    return np.asarray(x, float), 0.0
 
 
 def _frozen(a: Any, dtype=float) -> np.ndarray:
@@ -499,7 +506,7 @@ class Model:
                 raise ModelError(f"joint {b.joint!r}: unknown coordinates {bad}; use {COORD_SUFFIXES}")
             mask.append([s in free for s in COORD_SUFFIXES])
         eye = np.eye(3)
-        for n, (body, _) in points.items():
+        for n, (body, _, _) in points.items():
             if body == "world":
                 raise ModelError(f"point {n!r} is on a frame fixed to the world; put it on a body")
         return cls(
@@ -516,8 +523,9 @@ class Model:
             gravity=gravity,
             subject=subject,
             joint_sequence=[b.sequence for b in bodies],
-            site_names=list(points), site_body=[index[b] for b, _ in points.values()],
-            site_pos=np.reshape([p for _, p in points.values()], (-1, 3)),
+            site_names=list(points), site_body=[index[b] for b, _, _ in points.values()],
+            site_pos=np.reshape([p for _, p, _ in points.values()], (-1, 3)),
+            site_radius=[r for _, _, r in points.values()],
             frame_names=list(frames), frame_body=[index.get(b, -1) for b, _, _ in frames.values()],
             frame_pos=np.reshape([p for _, p, _ in frames.values()], (-1, 3)),
             frame_rot=np.reshape([r for _, _, r in frames.values()], (-1, 3, 3)),
@@ -559,13 +567,15 @@ class Model:
                     if str(n) in points:
                         raise ModelError(f"point name {n!r} appears twice (on {points[str(n)][0]!r} and the frame "
                                          f"{b.name!r})")
-                    points[str(n)] = (parent, jp + jr @ np.asarray(x, float))
+                    x, r = _point_spec(x)
+                    points[str(n)] = (parent, jp + jr @ x, r)
                 continue
             kept.append(dataclasses.replace(b, parent=parent, joint_pos=jp, joint_rot=jr, points=None))
             for n, x in (b.points or {}).items():
                 if str(n) in points:
                     raise ModelError(f"point name {n!r} appears twice (bodies {points[str(n)][0]!r} and {b.name!r})")
-                points[str(n)] = (b.name, np.asarray(x, float))
+                x, r = _point_spec(x)
+                points[str(n)] = (b.name, x, r)
         if not kept:
             raise ModelError("the tree has no body with mass (only fixed massless frames)")
         return kept, place, points

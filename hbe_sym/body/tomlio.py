@@ -19,6 +19,7 @@ Example (a pendulum)::
     com = [0.0, 0.0, -0.5]           # m, body frame
     inertia = [0.0834, 0.0834, 0.0002, 0.0, 0.0, 0.0]   # kg m², Ixx Iyy Izz Ixy Ixz Iyz about the COM
     points = {tip = [0.0, 0.0, -1.0], marker_1 = [0.02, 0.0, -0.5]}   # m, named points, body frame
+    # (or name = {pos = [x, y, z], radius = r}: a sphere, e.g. a contact site "contact.<name>")
 
 Bodies are listed parents first.
 
@@ -161,7 +162,16 @@ def load_tree(path: str | Path) -> Model:
         for n in points:
             if not str(n).replace(".", "_").isidentifier():
                 raise TreeFileError(f"{where}.points: {n!r} is not a point name (letters, digits, _ and .)")
-        points = {str(n): _vec(f"{where}.points.{n}", x, 3) for n, x in points.items()}
+        def _point(n, x):
+            if isinstance(x, dict):
+                check_keys(f"{where}.points.{n}", x, {"pos", "radius"})
+                r = x.get("radius", 0.0)
+                if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r < 0:
+                    raise TreeFileError(f"{where}.points.{n}.radius: {r!r} must be a non-negative number (m)")
+                return _vec(f"{where}.points.{n}.pos", x.get("pos"), 3), float(r)
+            return _vec(f"{where}.points.{n}", x, 3)
+
+        points = {str(n): _point(n, x) for n, x in points.items()}
         inertia = b.get("inertia", 0.0 if massless else None)
         if isinstance(inertia, (int, float)) and not isinstance(inertia, bool):
             # the planar shorthand: the moment about the plane's normal, stored isotropic
@@ -212,7 +222,8 @@ def save_tree(model: Model, path: str | Path, overwrite: bool = False) -> Path:
             body["sequence"] = model.joint_sequence[i]
         if model.joint_sequence_alt[i]:
             body["sequence_alt"] = model.joint_sequence_alt[i]
-        pts = {n: [float(x) for x in p] for n, k, p in zip(model.site_names, model.site_body, model.site_pos) if int(k) == i}
+        pts = {n: ([float(x) for x in p] if r == 0 else {"pos": [float(x) for x in p], "radius": float(r)})
+               for n, k, p, r in zip(model.site_names, model.site_body, model.site_pos, model.site_radius) if int(k) == i}
         if pts:
             body["points"] = pts
         bodies.append(body)
