@@ -182,6 +182,9 @@ def test_cut_model_matches_casadis_code(two_builds):
                     args.append(p)
                 elif name == "free":
                     args.append(rng.integers(0, 2, n).astype(float))
+                elif name == "point":
+                    # the Jacobian's body index, then a point in its frame
+                    args.append(np.concatenate([[float(rng.integers(0, model.nbody))], rng.uniform(-0.5, 0.5, 3)]))
                 else:
                     args.append(rng.uniform(-0.5, 0.5, n))
             a, b = plain[short](*args), cut[short](*args)
