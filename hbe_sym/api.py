@@ -371,16 +371,20 @@ class CompiledModel:
         off[:3, :3], off[:3, 3] = Roff, poff
         return T @ off
 
+    def _site_indices(self, names, what: str) -> list:
+        # the named points' indices in model.site_names (None: every one), an unknown name refused
+        m = self.model
+        names = m.site_names if names is None else ([names] if isinstance(names, str) else list(names))
+        for n in names:
+            if n not in m.site_names:
+                self._named_point(0, n, what)  # raises naming it
+        return [m.site_names.index(n) for n in names]
+
     def point_positions(self, q, names=None) -> np.ndarray:
         """World positions of named points, (npoint, 3) or (N, npoint, 3), in ``names`` order
         (default every named point, ``model.site_names``)."""
         m = self.model
-        names = m.site_names if names is None else ([names] if isinstance(names, str) else list(names))
-        idx = []
-        for n in names:
-            if n not in m.site_names:
-                self._named_point(0, n, "point_positions")  # raises naming it
-            idx.append(m.site_names.index(n))
+        idx = self._site_indices(names, "point_positions")
         T = self.forward_kinematics(q)
         bodies = np.asarray(m.site_body, int)[idx]
         R, o = T[..., bodies, :3, :3], T[..., bodies, :3, 3]
@@ -416,12 +420,7 @@ class CompiledModel:
         inverse kinematics stacks. Each is the linear block of :meth:`jacobian` at that point
         (one compiled call per point)."""
         m = self.model
-        names = m.site_names if names is None else ([names] if isinstance(names, str) else list(names))
-        idx = []
-        for n in names:
-            if n not in m.site_names:
-                self._named_point(0, n, "point_jacobians")  # raises naming it
-            idx.append(m.site_names.index(n))
+        idx = self._site_indices(names, "point_jacobians")
         nv = m.nv
         out = None
         for k, s in enumerate(idx):

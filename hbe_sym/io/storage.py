@@ -126,17 +126,15 @@ def table(result, what: str = "coordinates", degrees: bool = False, generalized_
     return [f"{p}_force_v{c}" for p in points for c in "xyz"], f.reshape(len(res), -1)
 
 
-def _write_text(path: Path, text_rows, overwrite: bool) -> None:
-    # written beside the target and moved in: a failed write leaves no partial file
+def write_atomically(path: Path, write, binary: bool = False) -> None:
+    """Write a file through ``write(f)`` into a temporary beside ``path`` and move it into place,
+    with the permissions of a file opened normally (mkstemp makes it private): a failed write
+    leaves no partial file and the old one, if any, as it was."""
     path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    if path.is_dir():
-        raise IsADirectoryError(f"{path} is a folder; give a file path")
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            text_rows(f)
+        with (os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="\n")) as f:
+            write(f)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
@@ -145,6 +143,15 @@ def _write_text(path: Path, text_rows, overwrite: bool) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _write_text(path: Path, text_rows, overwrite: bool) -> None:
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a folder; give a file path")
+    write_atomically(path, text_rows)
 
 
 def _rows(f, t, data, sep: str) -> None:

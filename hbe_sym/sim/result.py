@@ -40,7 +40,6 @@ from __future__ import annotations
 import difflib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -524,19 +523,10 @@ class Result:
         for k, a in arrays.items():
             if a.dtype == object:
                 raise TypeError(f"Result.{k} has dtype object; only numeric arrays can be saved")
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                (np.savez_compressed if compress else np.savez)(f, meta=np.array(text), **arrays)
-            # the permissions of a file opened normally (mkstemp makes it private)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        from ..io.storage import write_atomically
+
+        write_atomically(path, lambda f: (np.savez_compressed if compress else np.savez)(f, meta=np.array(text),
+                                                                                        **arrays), binary=True)
 
     @classmethod
     def finish_folder(cls, folder, n: int, names: dict, info: dict) -> "Result":
