@@ -16,10 +16,16 @@ from hbe_sym.scenarios import SCENARIOS
 
 #: seconds of one core for 0.3 s of simulated impact
 BUDGET_S = 10.0
+#: the impact scenarios (the movements on the ground have no impact budget)
+IMPACT = ("ejection", "frontal-crash")
+
+
+def test_the_impact_scenarios_are_registered():
+    assert set(IMPACT) <= set(SCENARIOS)
 
 
 @pytest.mark.benchmark(group="scenarios")
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("name", IMPACT)
 def test_scenario_time_budget(benchmark, full_body, name):
     fn, _ = SCENARIOS[name]
     if benchmark.disabled:
