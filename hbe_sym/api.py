@@ -387,7 +387,8 @@ class CompiledModel:
         idx = self._site_indices(names, "point_positions")
         T = self.forward_kinematics(q)
         bodies = np.asarray(m.site_body, int)[idx]
-        R, o = T[..., bodies, :3, :3], T[..., bodies, :3, 3]
+        # (slice first, then take the column: two advanced indices apart would move the point axis first)
+        R, o = T[..., bodies, :3, :3], T[..., bodies, :3, :][..., 3]
         return o + np.einsum("...kij,kj->...ki", R, np.asarray(m.site_pos, float)[idx].reshape(-1, 3))
 
     def jacobian(self, q, body, point=(0.0, 0.0, 0.0), frame: str = "world") -> np.ndarray:
