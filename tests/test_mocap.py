@@ -120,6 +120,40 @@ def test_c3d_written_by_ezc3d_read_back(tmp_path):
     y = read_c3d(tmp_path / "t.c3d", rotation="y_up")
     assert np.allclose(y.positions, want @ Y_UP.T, rtol=1e-6, atol=1e-7, equal_nan=True)
     assert [(g.marker, g.start, g.stop) for g in d.gaps()] == [("LTOE", 10, 13)]
+    # no plate in use: none reported
+    assert d.force_plates == {} and d.platforms == []
+
+
+def test_c3d_force_plate_passed_through_raw(tmp_path):
+    """A type-2 plate (six channels Fx..Mz) whose corners put its axes on the lab's: the plate is
+    reported, its raw parameters kept, and ezc3d's force is the analog channels (the moments and
+    centre of pressure are ezc3d's, passed on in the file's units and axes, not checked here)."""
+    ezc3d = pytest.importorskip("ezc3d")
+    T = 10
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ("A",)
+    c["data"]["points"] = np.ones((4, 1, T))
+    c.add_parameter("POINT", "UNITS", "mm")
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [1000]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+    c["parameters"]["ANALOG"]["UNITS"]["value"] = ("N", "N", "N", "Nmm", "Nmm", "Nmm")
+    an = np.zeros((1, 6, 10 * T))
+    an[0, 0], an[0, 2], an[0, 3], an[0, 4] = 20.0, 700.0, 1000.0, -3000.0
+    c["data"]["analogs"] = an
+    fp = c["parameters"]["FORCE_PLATFORM"]
+    fp["USED"]["value"], fp["TYPE"]["value"] = np.array([1]), np.array([2])
+    fp["CORNERS"]["value"] = np.array([[300, 200, 0], [-300, 200, 0], [-300, -200, 0], [300, -200, 0]],
+                                      float).T.reshape(3, 4, 1)
+    fp["ORIGIN"]["value"] = np.array([[0.0], [0.0], [-40.0]])
+    fp["CHANNEL"]["value"] = np.arange(1, 7).reshape(6, 1)
+    c.write(str(tmp_path / "fp.c3d"))
+    d = read_c3d(tmp_path / "fp.c3d")
+    assert int(d.force_plates["USED"].ravel()[0]) == 1 and len(d.platforms) == 1
+    p = d.platforms[0]
+    assert p["force"].shape == (10 * T, 3) and p["unit_force"] == "N"
+    assert np.allclose(p["force"], [20.0, 0.0, 700.0])
+    assert np.allclose(d.analogs[:, :3], p["force"])
 
 
 def test_gaps_reported_and_filled_only_on_request():

@@ -60,7 +60,10 @@ class MarkerData:
     analogs : (Ta, C) analog channels as the file gives them (its own units, e.g. V or N), or
     an empty (0, 0) array; ``analog_names``, ``analog_rate`` (Hz) label them.
     force_plates : the file's FORCE_PLATFORM parameters as raw arrays (file units and axes,
-    not mapped), empty when the file has none.
+    not mapped), empty when the file uses none (``FORCE_PLATFORM:USED`` 0).
+    platforms : per plate, ezc3d's computed signals (``force``, ``moment``, ``center_of_pressure``,
+    ``Tz``: (Ta, 3) at the analog rate; ``unit_force``, ``unit_moment``, ``unit_position``;
+    ``corners`` (3, 4), ``origin``), in the file's lab axes and units, not mapped.
     """
     times: np.ndarray
     names: tuple
@@ -72,6 +75,7 @@ class MarkerData:
     analog_names: tuple = ()
     analog_rate: float = 0.0
     force_plates: dict = field(default_factory=dict)
+    platforms: list = field(default_factory=list)
 
     def __post_init__(self):
         self.times = np.asarray(self.times, float)
@@ -218,7 +222,8 @@ def read_c3d(path, rotation="z_up") -> MarkerData:
     Marker lengths are scaled from ``POINT:UNITS`` to metres; samples that are NaN or carry a
     negative residual (the C3D mark of an invalid point) are missing. Analog channels (e.g. the
     force plates' raw signals) come as ezc3d gives them, (Ta, C) at ``ANALOG:RATE``; the
-    ``FORCE_PLATFORM`` parameters as raw arrays (file units and axes).
+    ``FORCE_PLATFORM`` parameters and ezc3d's per-plate force, moment and centre of pressure as
+    raw arrays (file units and lab axes, not mapped: ``force_plates``, ``platforms``).
     """
     try:
         import ezc3d
@@ -248,13 +253,20 @@ def read_c3d(path, rotation="z_up") -> MarkerData:
     analogs = an[0].T if an.size else np.zeros((0, 0))
     alabels = tuple(par["ANALOG"]["LABELS"]["value"]) if an.size else ()
     arate = float(c["header"]["analogs"]["frame_rate"]) if an.size else 0.0
-    plates = {}
-    if "FORCE_PLATFORM" in par:
-        for k, v in par["FORCE_PLATFORM"].items():
+    plates, platforms = {}, []
+    fp = par.get("FORCE_PLATFORM", {})
+    used = np.asarray(fp.get("USED", {}).get("value", [0])).ravel()
+    if used.size and int(used[0]) > 0:
+        for k, v in fp.items():
             if k != "__METADATA__" and isinstance(v, dict) and "value" in v:
                 plates[k] = np.array(v["value"])
+        # ezc3d's per-plate force, moment, centre of pressure and free moment, (Ta, 3) each, in
+        # the file's lab axes and units (unit_force, unit_moment, unit_position): not mapped
+        for p in ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]:
+            platforms.append({k: (np.asarray(v, float).T if np.ndim(v) == 2 and k not in ("corners", "cal_matrix")
+                                  else (np.asarray(v) if np.ndim(v) else v)) for k, v in p.items()})
     return MarkerData(times, labels, X @ R.T, rate, units=str(units), rotation=R, analogs=analogs,
-                      analog_names=alabels, analog_rate=arate, force_plates=plates)
+                      analog_names=alabels, analog_rate=arate, force_plates=plates, platforms=platforms)
 
 
 # -- filtering -----------------------------------------------------------------------------------
