@@ -263,6 +263,12 @@ def test_ik_recovers_known_angles(leg):
     m = {"RTHI": "thigh_lat", "RKNE": "knee_lat", "RANK": "ankle_lat", "RTIB": "tibia"}
     r2 = inverse_kinematics(leg, d, weights={"RANK": 3.0}, names=m, q0=Q[0])
     assert np.abs(r2.q - Q).max() < 1e-8 and r2.points == ("thigh_lat", "knee_lat", "ankle_lat", "tibia")
+    # a marker 5 cm off, weighted 0: not fitted (q exact), its residual the 5 cm
+    d.positions[:, 3, 1] += 0.05
+    r3 = inverse_kinematics(leg, d, weights={"RTIB": 0.0}, names=m)
+    assert np.abs(r3.q - Q).max() < 1e-8 and np.abs(r3.residuals[:, 3] - 0.05).max() < 1e-9
+    # weighted 1 it pulls the fit off the truth
+    assert np.abs(inverse_kinematics(leg, d, names=m).q - Q).max() > 1e-3
 
 
 def test_ik_residuals_are_the_noise(leg):

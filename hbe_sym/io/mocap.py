@@ -460,7 +460,8 @@ def inverse_kinematics(cm, markers: MarkerData, weights=None, q0=None, names=Non
     names : which markers to fit and to what: None (every marker, each a model point of the
         same name), a list of markers, or a dict {marker: model point}.
 
-    Markers missing in a frame (NaN) are left out of that frame's fit and get NaN residuals.
+    Markers missing in a frame (NaN) are left out of that frame's fit and get NaN residuals;
+    a marker of weight 0 is not fitted but its residual is reported.
     Joint limits are not imposed. Frames whose fit does not converge are flagged in
     ``converged``, never hidden.
     """
@@ -499,7 +500,8 @@ def inverse_kinematics(cm, markers: MarkerData, weights=None, q0=None, names=Non
     conv = np.zeros(T, bool)
     sw = np.sqrt(w)
     for k in range(T):
-        vis = ~np.isnan(X[k]).any(axis=1) & (w > 0)
+        seen = ~np.isnan(X[k]).any(axis=1)
+        vis = seen & (w > 0)
         if not vis.any():
             raise ValueError(f"inverse_kinematics: frame {k} (t = {markers.times[k]:g} s) has none of the "
                              f"fitted markers; fill the gaps (MarkerData.fill_gaps) or trim the trial")
@@ -517,8 +519,9 @@ def inverse_kinematics(cm, markers: MarkerData, weights=None, q0=None, names=Non
                             max_nfev=max_iter * (nq + 1))
         q = sol.x
         Q[k] = q
-        d = cm.point_positions(q, pts) - xk
-        res[k, vis] = np.linalg.norm(d, axis=1)
+        # every marker seen in the frame gets its residual, a zero-weight one too
+        d = cm.point_positions(q, [p for p, v in zip(points, seen) if v]) - X[k, seen]
+        res[k, seen] = np.linalg.norm(d, axis=1)
         rms[k] = np.sqrt(np.sum(w[vis] * res[k, vis] ** 2) / np.sum(w[vis]))
         its[k], conv[k] = sol.nfev, sol.status > 0
     return IKResult(markers.times.copy(), Q, res, labels, tuple(points), tuple(cm.coordinate_names), rms, its, conv)
