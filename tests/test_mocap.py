@@ -11,7 +11,7 @@ from scipy.signal import freqz
 
 import hbe_sym
 from hbe_sym.io.mocap import (Y_UP, MarkerData, _butter, double_pass_correction, inverse_kinematics, lowpass,
-                              read_c3d, read_trc, residual_cutoff)
+                              read_c3d, read_sto, read_trc, residual_cutoff)
 
 LEG = """
 [model]
@@ -330,3 +330,26 @@ def test_point_positions_batched_rows_are_the_single_calls(leg):
     assert X.shape == (5, len(names), 3)
     for k in range(5):
         assert np.array_equal(X[k], leg.point_positions(Q[k], names))
+
+
+def test_mot_read_back(tmp_path):
+    """An OpenSim 3 .mot (IK output style: inDegrees=yes, tab-separated) read back exactly."""
+    rng = np.random.default_rng(7)
+    t = np.arange(6) / 100.0
+    V = rng.normal(size=(6, 3)) * 30
+    lines = ["ik.mot", "version=1", "nRows=6", "nColumns=4", "inDegrees=yes", "endheader",
+             "time\thip_flexion_r\tknee_angle_r\tankle_angle_r"]
+    lines += ["\t".join(repr(float(x)) for x in [t[i], *V[i]]) for i in range(6)]
+    (tmp_path / "ik.mot").write_text("\n".join(lines) + "\n")
+    m = read_sto(tmp_path / "ik.mot")
+    assert m.labels == ("hip_flexion_r", "knee_angle_r", "ankle_angle_r") and m.in_degrees is True
+    assert np.array_equal(m.times, t) and np.array_equal(m.values, V) and m.header["nRows"] == "6"
+    assert np.array_equal(m.column("knee_angle_r"), V[:, 1])
+    with pytest.raises(ValueError, match="no column 'knee'"):
+        m.column("knee")
+    (tmp_path / "bad.mot").write_text("\n".join(lines[:6] + [lines[6], "0.0\t1.0"]) + "\n")
+    with pytest.raises(ValueError, match="row 1 has 2 values, expected 4"):
+        read_sto(tmp_path / "bad.mot")
+    (tmp_path / "nohead.mot").write_text("time\tx\n0\t1\n")
+    with pytest.raises(ValueError, match="endheader"):
+        read_sto(tmp_path / "nohead.mot")

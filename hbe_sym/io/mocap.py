@@ -1,5 +1,6 @@
 """Motion capture in: marker files, lab filtering and marker-based inverse kinematics (issue 13 §2).
 
+* :func:`read_sto` reads OpenSim ``.mot`` / ``.sto`` tables (angles, ground reactions) as written.
 * :func:`read_trc` (OpenSim / Motion Analysis TRC) and :func:`read_c3d` (C3D through ``ezc3d``,
   the optional ``[mocap]`` extra) give a :class:`MarkerData`: times (T,), marker names and
   positions (T, M, 3) in metres in this project's axes (x forward, y left, z up), mapped from
@@ -267,6 +268,61 @@ def read_c3d(path, rotation="z_up") -> MarkerData:
                                   else (np.asarray(v) if np.ndim(v) else v)) for k, v in p.items()})
     return MarkerData(times, labels, X @ R.T, rate, units=str(units), rotation=R, analogs=analogs,
                       analog_names=alabels, analog_rate=arate, force_plates=plates, platforms=platforms)
+
+
+# -- OpenSim .mot / .sto --------------------------------------------------------------------------
+@dataclass
+class TableData:
+    """An OpenSim storage table (.mot / .sto): ``times`` (T,) s, ``labels`` the C data columns,
+    ``values`` (T, C) as written (angles in degrees when ``in_degrees``; ground-reaction columns
+    in the file's own axes, not mapped), ``header`` the ``key=value`` lines before ``endheader``."""
+    times: np.ndarray
+    labels: tuple
+    values: np.ndarray
+    header: dict
+    in_degrees: bool | None
+
+    def column(self, label: str) -> np.ndarray:
+        """(T,) one column."""
+        if label not in self.labels:
+            raise ValueError(f"TableData.column: no column {label!r}; the columns are {list(self.labels)}")
+        return self.values[:, self.labels.index(label)]
+
+
+def read_sto(path) -> TableData:
+    """Read an OpenSim ``.mot`` or ``.sto`` table (the header up to ``endheader``, a row of column
+    labels whose first is ``time``, then one row per time). ``inDegrees=yes/no`` is reported in
+    ``in_degrees`` (None when absent); the values are returned as written."""
+    path = Path(path)
+    lines = path.read_text().splitlines()
+    end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
+    if end is None:
+        raise ValueError(f"read_sto: {path} has no 'endheader' line: not an OpenSim .mot/.sto file")
+    header = {}
+    for ln in lines[:end]:
+        if "=" in ln:
+            k, v = ln.split("=", 1)
+            header[k.strip()] = v.strip()
+    body = [ln for ln in lines[end + 1:] if ln.strip()]
+    if not body:
+        raise ValueError(f"read_sto: {path}: no column labels after 'endheader'")
+    labels = body[0].split("\t") if "\t" in body[0] else body[0].split()
+    labels = [s.strip() for s in labels]
+    if labels[0].lower() != "time":
+        raise ValueError(f"read_sto: {path}: the first column must be 'time', got {labels[0]!r}")
+    rows = []
+    for i, ln in enumerate(body[1:], start=2):
+        f = ln.split()
+        if len(f) != len(labels):
+            raise ValueError(f"read_sto: {path}: data row {i - 1} has {len(f)} values, expected {len(labels)}")
+        try:
+            rows.append([float(x) for x in f])
+        except ValueError as e:
+            raise ValueError(f"read_sto: {path}: data row {i - 1}: {e}") from None
+    data = np.array(rows, float).reshape(-1, len(labels))
+    deg = header.get("inDegrees")
+    in_degrees = None if deg is None else deg.lower() in ("yes", "true", "1")
+    return TableData(data[:, 0], tuple(labels[1:]), data[:, 1:], header, in_degrees)
 
 
 # -- filtering -----------------------------------------------------------------------------------
