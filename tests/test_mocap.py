@@ -269,6 +269,12 @@ def test_ik_recovers_known_angles(leg):
     assert np.abs(r3.q - Q).max() < 1e-8 and np.abs(r3.residuals[:, 3] - 0.05).max() < 1e-9
     # weighted 1 it pulls the fit off the truth
     assert np.abs(inverse_kinematics(leg, d, names=m).q - Q).max() > 1e-3
+    # an integer weight is that many copies of the marker: weight 3 on the displaced RTIB gives
+    # the fit of RTIB three times at weight 1 (mapped to the same model point)
+    r4 = inverse_kinematics(leg, d, weights={"RTIB": 3.0}, names=m)
+    d3 = MarkerData(t, d.names + ("RTIB2", "RTIB3"), np.concatenate([d.positions, d.positions[:, [3, 3]]], 1), 100.0)
+    r5 = inverse_kinematics(leg, d3, names={**m, "RTIB2": "tibia", "RTIB3": "tibia"})
+    assert np.abs(r4.q - r5.q).max() < 1e-8 and np.abs(r4.q - r3.q).max() > 1e-3
 
 
 def test_ik_residuals_are_the_noise(leg):
