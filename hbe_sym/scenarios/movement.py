@@ -74,24 +74,20 @@ def support_margin(point_xy, polygon_xy) -> float:
 
 
 def _hull(P: np.ndarray) -> np.ndarray:
-    # Andrew's monotone chain (counter-clockwise, collinear points dropped)
+    # the support's convex hull, counter-clockwise (Qhull through scipy); a point or a segment
+    # when the points are fewer than three or collinear (its two extreme points)
+    from scipy.spatial import ConvexHull, QhullError
+
     pts = np.unique(P, axis=0)
     if len(pts) <= 2:
         return pts
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
-            lower.pop()
-        lower.append(p)
-    for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:
+        u = pts - pts.mean(axis=0)
+        d = np.linalg.svd(u, full_matrices=False)[2][0]
+        s = u @ d
+        return pts[[int(np.argmin(s)), int(np.argmax(s))]]
 
 
 def _q_first_chart(res) -> np.ndarray:
