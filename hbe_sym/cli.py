@@ -398,6 +398,12 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _run_folder(src: Path) -> Path | None:
+    """``src`` when it is a folder written by hbe run (it holds result.npz), else None (a
+    result.npz, or a streamed run's folder, which is the result itself)."""
+    return src if src.is_dir() and (src / "result.npz").is_file() else None
+
+
 def cmd_view(args) -> int:
     from .report import ReportError, load_report
     from .sim import Result
@@ -405,7 +411,7 @@ def cmd_view(args) -> int:
     from .viewer import ViewerError, write_view
 
     src = Path(args.result)
-    folder = src if src.is_dir() and (src / "result.npz").is_file() else None
+    folder = _run_folder(src)
     try:
         res = Result.load(folder / "result.npz" if folder else src)
         subject = _source(args)
@@ -441,8 +447,8 @@ def cmd_export_result(args) -> int:
     from .sim.result import ResultFormatError
 
     src = Path(args.result)
-    # a folder written by hbe run holds result.npz; a streamed run's folder is the result itself
-    path = src / "result.npz" if src.is_dir() and (src / "result.npz").is_file() else src
+    folder = _run_folder(src)
+    path = folder / "result.npz" if folder else src
     try:
         res = Result.load(path)
     except (ResultFormatError, FileNotFoundError) as e:

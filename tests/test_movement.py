@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from hbe_sym import scenarios
-from hbe_sym.control import Reference, SpinalReflexes, Tracking, load_motion
+from hbe_sym.control import Reference, SpinalReflexes, Tracking
 from hbe_sym.scenarios import movement as mv
-from hbe_sym.sim import Environment, SimulationError, Simulator, settled_on_ground
+from hbe_sym.sim import Simulator, settled_on_ground
 
 G = 9.80665
 

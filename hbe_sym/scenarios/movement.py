@@ -20,15 +20,14 @@ call standing, not a clinical definition.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from .. import injury
 from ..control import Balance, Reference, SpinalReflexes, Tracking, load_motion, tracking_efficiency
-from ..sim import Environment, SimulationError, Simulator
-from ..sim.environment import contact_sites, quiet_stance, settled_on_ground
+from ..sim import SimulationError, Simulator
+from ..sim.environment import contact_sites, quiet_stance
 from .impact import ScenarioResult, _subject
 
 __all__ = ["movement_report", "support_margin", "stand", "squat", "step", "jump_kick",
