@@ -65,9 +65,13 @@ def test_ejection_lumbar_load_grows_with_peak_g(ejection15, full_body):
     assert low.report["lumbar_load_peak"] < ejection15.report["lumbar_load_peak"]
 
 
-def test_frontal_crash_report(full_body):
-    sc = scenarios.frontal_crash(full_body)
-    rep = sc.report
+@pytest.fixture(scope="module")
+def crash70(full_body):
+    return scenarios.frontal_crash(full_body)
+
+
+def test_frontal_crash_report(crash70):
+    rep = crash70.report
     for k in ("HIC15", "HIC36", "Nij", "neck_tension_peak", "chest_3ms", "head_excursion", "spine_compression_peak",
               "spine_jolt_peak", "lumbar_load_peak"):
         assert k in rep and np.all(np.isfinite(rep[k] if not isinstance(rep[k], dict) else list(rep[k].values()))), k
@@ -76,6 +80,34 @@ def test_frontal_crash_report(full_body):
     assert 0.45 < rep["head_excursion"] < 0.9, rep["head_excursion"]
     assert rep["energy_balance_residual"] < 0.05
     _within_ranges(rep)
+    # the 70 km/h crash's head figure lies within what belted, airbag-free dummies showed in the
+    # first NHTSA NCAP tests at 56 km/h (52 vehicles of 1979-80: driver HIC 547-4611, passenger
+    # 429-2858; docs/injury.md); a faster crash sits high in that range, not beyond it
+    assert 429 < rep["HIC36"] < 2858, rep["HIC36"]
+
+
+def test_frontal_crash_at_the_ncap_speed_against_the_ncap_tests(full_body, crash70):
+    """At the NCAP speed (56 km/h, 35 mph) the belted, airbag-free occupant's HIC and chest 3 ms
+    lie within one standard deviation of the mean of the thirteen 1979 NCAP barrier tests of
+    lap-shoulder belted dummies (driver HIC 1099 ± 381, chest 55.7 ± 16.1 g; right-front
+    passenger HIC 1179 ± 555, chest 47.2 ± 14.6 g; Traffic Injury Prevention 2024,
+    doi:10.1080/15389588.2024.2315892, abstract re-read); the head's forward excursion lies in
+    the belted PMHS/Hybrid III range; and every head figure grows with the speed."""
+    fast = crash70.report
+    rep = scenarios.frontal_crash(full_body, speed_kmh=56.0).report
+    g = 9.80665
+    print(f"\n56 km/h: HIC15 {rep['HIC15']:.0f}, HIC36 {rep['HIC36']:.0f}, chest 3 ms {rep['chest_3ms'] / g:.1f} g, "
+          f"head excursion {rep['head_excursion']:.3f} m, neck tension {rep['neck_tension_peak']:.0f} N; "
+          f"70 km/h: HIC36 {fast['HIC36']:.0f}, chest {fast['chest_3ms'] / g:.1f} g")
+    # the driver's and the passenger's mean +- 1 SD (the model has no steering wheel: both apply)
+    for lo, hi in ((1099 - 381, 1099 + 381), (1179 - 555, 1179 + 555)):
+        assert lo < rep["HIC36"] < hi, rep["HIC36"]
+    for lo, hi in ((55.7 - 16.1, 55.7 + 16.1), (47.2 - 14.6, 47.2 + 14.6)):
+        assert lo < rep["chest_3ms"] / g < hi, rep["chest_3ms"] / g
+    assert 0.45 < rep["head_excursion"] < 0.65, rep["head_excursion"]
+    for k in ("HIC15", "HIC36", "chest_3ms", "head_excursion", "neck_tension_peak"):
+        assert rep[k] < fast[k], k
+    assert rep["energy_balance_residual"] < 0.05
 
 
 def test_bad_options_are_refused(full_body):
