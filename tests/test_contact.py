@@ -53,6 +53,36 @@ def test_sphere_rests_at_its_hertz_depth(small):
     assert r.contact_force[-1, 0, 2] == pytest.approx(M_BALL * G, rel=1e-4)
 
 
+def test_tissue_bottoms_out_on_the_ground(small):
+    """Pressed past the ground's bottom depth h (8 mm), a sphere meets the stiff law
+    k (h^e + K_b (d - h)^e): a block pushed down with 800 N rests at the closed-form depth, the
+    compiled law and ContactPlane.spring agree, and spring_energy is spring's integral."""
+    cm = small["slide_g"]
+    ground = Ground(damping=20.0)
+    assert ground.bottom == pytest.approx(0.008) and ground.bottom_stiffness == 20.0
+    load = 2.0 * G + 800.0
+    k, e, h = ground.stiffness, ground.exponent, ground.bottom
+    assert load > k * h ** e  # past the bottom depth
+    d = h + ((load / k - h ** e) / ground.bottom_stiffness) ** (1 / e)
+    env = Environment(points={"p": ("block", (0.0, 0.0, 0.0), 0.05)}, planes=[ground])
+    r = Simulator(cm, integrator="dopri5", rtol=1e-9, atol=1e-11).run(1.0, q0=[0.05 - d + 1e-4], environment=env,
+                                                                        tau=[-800.0], record_every=0.01)
+    assert 0.05 - r.q[-1, 0] == pytest.approx(d, rel=1e-5)
+    assert r.contact_force[-1, 0, 2] == pytest.approx(load, rel=1e-5)
+    assert float(ground.spring(d)) == pytest.approx(load, rel=1e-12)
+    # without the bottoming, the same load goes 2.6 mm deeper
+    assert (load / k) ** (1 / e) - d > 2e-3
+    # the energy's derivative is the force (checked non-zero on both sides of h)
+    for x in (0.5 * h, 1.5 * h):
+        fd = (ground.spring_energy(x + 1e-7) - ground.spring_energy(x - 1e-7)) / 2e-7
+        assert float(ground.spring(x)) > 0 and fd == pytest.approx(float(ground.spring(x)), rel=1e-6)
+    with pytest.raises(ValueError, match="bottom"):
+        Simulator(cm, integrator="rk4", dt=1e-3).run(0.01, q0=[0.0], environment=Environment(
+            points={"p": ("block", (0, 0, 0), 0.05)}, planes=[Ground(bottom=-0.01)]))
+    with pytest.raises(ValueError, match="bottom_stiffness"):
+        Ground(bottom_stiffness=0.0).spring(0.01)
+
+
 @pytest.mark.parametrize("integrator", ["dopri5", "implicit"])
 def test_spinning_ball_starts_to_roll(small, integrator):
     """Friction acts at the contact point: a ball spun about x on the ground accelerates until it
@@ -206,7 +236,7 @@ def test_default_subject_has_contact_spheres_on_every_body(full_body):
 
 def test_passive_body_falls_and_lies_on_the_ground(full_body):
     """A passive body (no muscles) dropped from standing tips over and comes to rest lying on the
-    ground: no contact sphere more than 1.2 cm into it at any record, the energy falls (beyond the
+    ground: no contact sphere more than 1 cm into it at any record, the energy falls (beyond the
     friction and damping work's small rounding), and at rest the ground carries the weight."""
     cm, m = full_body, full_body.model
     env = Environment.lying(damping=20.0, friction=0.8)
@@ -232,12 +262,11 @@ def test_passive_body_falls_and_lies_on_the_ground(full_body):
         P = np.einsum("nij,nj->ni", oMi[body, :3, :3], pos) + oMi[body, :3, 3]
         worst = max(worst, float(np.max(rad - P[:, 2])))
         joints = -sum(0.5 * wk * (law(0.5 * (xk + 1) * q) * q).sum() for xk, wk in zip(xg, wg))
-        d = np.clip(rad - P[:, 2], 0.0, None)
-        total.append(r.energy[k] + joints + (5.8e5 * d ** 2.5 / 2.5).sum())
-    # (measured 1.04 cm, the left fifth metatarsal head at 0.64 s as the body pivots over its stiff
-    # legs, the same at dt = 2.5e-4 s; 0.90 cm when the knees still hyperextended ~30 deg past their
-    # range, before the end-of-range barriers of docs/passive.md)
-    assert worst < 0.012, f"a body surface went {worst * 100:.2f} cm into the ground"
+        total.append(r.energy[k] + joints + env.planes[0].spring_energy(rad - P[:, 2]).sum())
+    # (without the tissue's bottoming out at 8 mm (Ground) the left fifth metatarsal head went
+    # 1.04 cm in at 0.64 s, as the body pivots over its stiff legs)
+    print(f"\nfalling body: deepest contact {worst * 100:.2f} cm")
+    assert worst < 0.010, f"a body surface went {worst * 100:.2f} cm into the ground"
     # it fell: the pelvis is low, and it lies on many spheres
     assert r.q[-1, m.coordinate_id("pelvis_tz")] < 0.35
     loaded = np.sum(r.contact_force[-1, :, 2] > 1.0)

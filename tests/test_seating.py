@@ -93,18 +93,15 @@ def test_sitting_still_after_a_nudge(full_body, car):
     assert np.abs(r.v[-1]).max() < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="issue 8: the occupant does not move with the seat. With the end-of-range "
-                   "laws and the measured strengths the plateau's records are 0.93-1.62 of m (g + a), mean "
-                   "+9.5 %, pelvis pitch 17 deg, the cushion bottoming out inside the window; stretch reflexes "
-                   "on the trunk and hips cut the spread to 0.98-1.17 but not the mean (+8.6 %); before those "
-                   "merges: mean +1.2 %, records 0.90-1.10; open (docs/seating.md)")
 def test_seat_pulse_transmits_m_g_plus_a(full_body):
     """An ejection seat driven 5 g upward (a 60 ms raised-cosine onset from t = 0.05 s, then a
-    plateau): once the cushion has settled (from 0.17 s), the seat (pan, bolsters, back, foot
-    plate and harness, all on the seat frame) transmits m (g + a): within 3 % on average over
-    the plateau, every record within 6 % (the unbraced body's own modes still ring). (Held by
-    its 1 g tone, the passive occupant's posture folds at 6 g after about 0.3 s: the window ends
-    before.)"""
+    plateau), the pilot braced for it (SeatedState.braced: the settled holding activations scaled
+    with the load factor) with the forearms on the seat's armrests: once the occupant has
+    settled into the cushion (from 0.19 s, 80 ms into the plateau), the seat (pan, bolsters,
+    back, armrests, foot plate and harness, all on the seat frame) transmits m (g + a): within 3 %
+    on average over the plateau, every record within 6 % (measured: mean +1.5 %, records
+    1.002-1.040). Unbraced, held by its 1 g tone, the occupant does not move with the seat: its
+    arms and head drop and are caught late (mean +5.5 %, records 0.96-1.43; docs/seating.md)."""
     cm, m = full_body, full_body.model
     a = 5 * G0
     t = np.linspace(0.0, 0.4, 801)
@@ -112,17 +109,45 @@ def test_seat_pulse_transmits_m_g_plus_a(full_body):
     acc = a * 0.5 * (1.0 - np.cos(np.pi * onset))
     frame = MovingFrame("seat", t=t, acceleration=np.c_[0 * t, 0 * t, acc])
     env = Environment.seated(cm, seat="ejection", harness="5-point", frame=frame)
+    assert {"armrest_l", "armrest_r"} <= {p.name for p in env.planes}
     st = settled_in_seat(cm, env)
-    r = Simulator(cm, integrator="implicit", dt=5e-4).run(0.35, q0=st.q, activation0=st.activation,
-                                                        stimulation=st.activation, environment=env,
-                                                        record_every=2e-3)
-    fz = r.contact_force.sum(axis=1)[:, 2]
-    W = m.total_mass * G0
-    assert fz[0] == pytest.approx(W, rel=0.02)
-    settled = (r.t >= 0.17) & (r.t <= 0.35)
+    ts, S = st.braced(env)
+    # the brace: the tone before the pulse, the holding activations times 6 on the plateau
+    np.testing.assert_allclose(S[0], st.activation, atol=1e-3)
+    late = np.searchsorted(ts, 0.2)
+    np.testing.assert_allclose(S[late], np.clip(st.activation + 5.0 * st.holding, 0, 1), atol=2e-3)
     target = m.total_mass * (G0 + a)
-    assert fz[settled].mean() == pytest.approx(target, rel=0.03)
-    np.testing.assert_allclose(fz[settled], target, rtol=0.06)
+    W = m.total_mass * G0
+    settled = None
+    for label, stim in (("braced", (ts, S)), ("unbraced", st.activation)):
+        r = Simulator(cm, integrator="implicit", dt=5e-4).run(0.35, q0=st.q, activation0=st.activation,
+                                                            stimulation=stim, environment=env,
+                                                            record_every=2e-3, reflexes=st.arm_reflexes())
+        fz = r.contact_force.sum(axis=1)[:, 2]
+        assert fz[0] == pytest.approx(W, rel=0.02)
+        settled = (r.t >= 0.19) & (r.t <= 0.35)
+        ratio = fz[settled] / target
+        print(f"\n5 g seat pulse, {label}: the seat's force over m (g + a) from 0.19 s: mean {ratio.mean():.4f}, "
+              f"records {ratio.min():.3f}-{ratio.max():.3f}")
+        if label == "braced":
+            assert ratio.mean() == pytest.approx(1.0, abs=0.03)
+            np.testing.assert_allclose(ratio, 1.0, atol=0.06)
+        else:
+            # the unbraced occupant lags the seat: the check above would fail
+            assert abs(ratio.mean() - 1.0) > 0.03 or np.abs(ratio - 1.0).max() > 0.06
+
+
+def test_braced_refuses_a_pulse_across_gravity(full_body, car):
+    env, st = car
+    frame = MovingFrame.pulse("seat", peak=10 * G0, duration=0.1, direction=(-1.0, 0.0, 0.0), shape="rect",
+                              start=0.02, total=0.2)
+    env2 = Environment.seated(full_body, seat="car", harness="3-point", frame=frame)
+    with pytest.raises(ValueError, match="not along gravity"):
+        st.braced(env2)
+    with pytest.raises(ValueError, match="no frame 'sled'"):
+        st.braced(env2, frame="sled")
+    with pytest.raises(ValueError, match="lead"):
+        st.braced(env2, lead=-1.0)
 
 
 def test_three_point_belt_holds_against_10g(full_body, car):

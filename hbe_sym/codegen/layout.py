@@ -148,10 +148,12 @@ PT = Table("PT", ("body", "rx", "ry", "rz", "radius"),
            "per point: body index, position in the body frame (m), radius (m; the contact surface lies "
            "that far from the point, 0 for a point)")
 PLANE = Table("PLANE", ("frame", "ox", "oy", "oz", "nx", "ny", "nz", "ux", "uy", "uz", "half_u", "half_v", "depth",
-                        "k", "exponent", "damping", "mu"),
+                        "k", "exponent", "damping", "mu", "bottom", "bottom_k"),
               "per plane: frame (-1 world), origin and unit normal (world axes, relative to the frame), unit "
               "in-plane axis u (v = n x u), half extents along u and v (m; 0: unbounded), depth (m; points "
-              "deeper than this are not in contact; 0: unbounded), Hunt-Crossley k, exponent, damping c, Coulomb mu")
+              "deeper than this are not in contact; 0: unbounded), Hunt-Crossley k, exponent, damping c, Coulomb mu, "
+              "bottom (m; the depth past which the contact bottoms out, bottom_k times stiffer; 0: 3/4 of a finite "
+              "depth, or never), bottom_k (0: 20)")
 PAIR = Table("PAIR", ("point", "plane", "v_eps"), "per contact pair: point, plane, friction regularisation (m/s)")
 BELT = Table("BELT", ("node0", "nnode", "rest", "slack", "k", "damping"),
              "per belt: first row of its path in the node table (the rows after the BELT rows of the belts "

@@ -45,6 +45,14 @@ __all__ = ["Ground", "MovingFrame", "ContactPlane", "Belt", "Anchor", "Environme
 FOOT_POINTS = ("heel", "mt1", "mt5", "toe_tip")
 #: samples kept of a moving frame's motion in :meth:`Environment.describe`
 DESCRIBE_KNOTS = 400
+#: a contact pressed past its bottom depth answers this many times its stiffness beyond it (the
+#: cushion's rigid shell, the tissue's bone; templates/sim/contact.c.j2: cushion_spring)
+BOTTOM_STIFFNESS = 20.0
+#: a patch of finite depth D is a cushion of BOTTOM_AT * D on a rigid shell
+BOTTOM_AT = 0.75
+#: the ground's bottom depth (m): the soft tissue over the bone of the heel, the metatarsal heads,
+#: the knees, elbows and the skull (see :func:`Ground`)
+GROUND_BOTTOM = 0.008
 
 
 class EnvironmentError(ValueError):
@@ -86,6 +94,11 @@ class ContactPlane:
     depth : None (unbounded) or m: a cushion of 3/4 of the depth on a rigid shell: pressed past the
         cushion the contact bottoms out (20 times the stiffness); points deeper than ``depth``
         behind the surface are not in contact (a point passing under the patch's edge is not caught).
+    bottom : None or m: the penetration past which the contact bottoms out, whatever the depth:
+        the soft tissue over bone on a hard floor (:func:`Ground`). None: 3/4 of a finite
+        ``depth``, or never.
+    bottom_stiffness : how many times the stiffness the contact answers with beyond the bottom
+        depth (20: a cushion's rigid shell).
     """
 
     name: str = "plane"
@@ -101,6 +114,38 @@ class ContactPlane:
     extent: Sequence[float] | None = None
     axis: Sequence[float] | None = None
     depth: float | None = None
+    bottom: float | None = None
+    bottom_stiffness: float = BOTTOM_STIFFNESS
+
+    def bottom_depth(self) -> float:
+        """The penetration (m) past which the contact bottoms out (0: never)."""
+        if self.bottom is not None:
+            return _positive(f"plane {self.name!r} bottom", self.bottom, False)
+        return 0.0 if self.depth is None else BOTTOM_AT * _positive(f"plane {self.name!r} depth", self.depth, False)
+
+    def spring(self, d) -> np.ndarray:
+        """The elastic normal force (N) at penetration ``d`` (m, array): k d^e, and past the bottom
+        depth h, k (h^e + K_b (d - h)^e), K_b = ``bottom_stiffness`` (templates/sim/contact.c.j2:
+        cushion_spring). Depth and patch extents (whether a point is in contact at all) are not
+        applied here."""
+        d = np.clip(np.asarray(d, float), 0.0, None)
+        h, k, e = self.bottom_depth(), float(self.stiffness), float(self.exponent)
+        if h <= 0.0:
+            return k * d ** e
+        return k * (np.minimum(d, h) ** e + self._kb() * np.clip(d - h, 0.0, None) ** e)
+
+    def _kb(self) -> float:
+        return _positive(f"plane {self.name!r} bottom_stiffness", self.bottom_stiffness, False)
+
+    def spring_energy(self, d) -> np.ndarray:
+        """The elastic energy (J) stored at penetration ``d`` (m): the integral of :meth:`spring`."""
+        d = np.clip(np.asarray(d, float), 0.0, None)
+        h, k, e = self.bottom_depth(), float(self.stiffness), float(self.exponent)
+        if h <= 0.0:
+            return k * d ** (e + 1) / (e + 1)
+        past = np.clip(d - h, 0.0, None)
+        return k * (np.minimum(d, h) ** (e + 1) / (e + 1) + h ** e * past
+                    + self._kb() * past ** (e + 1) / (e + 1))
 
     def geometry(self) -> tuple:
         """(origin, unit normal, unit in-plane axis u, half extents (a, b) (0: unbounded), depth (0:
@@ -137,8 +182,15 @@ def Ground(height: float = 0.0, **kw) -> ContactPlane:
     """The floor: a world-fixed plane z = height with normal +z.
 
     Defaults calibrated so that the default subject standing on 8 foot points sinks about
-    3 mm: k δ^1.5 = m g / 8 gives k ≈ 5.8e5 N/m^1.5.
+    3 mm: k δ^1.5 = m g / 8 gives k ≈ 5.8e5 N/m^1.5. The body's spheres stand for bone under
+    soft tissue: pressed more than :data:`GROUND_BOTTOM` (8 mm) into a hard floor, the tissue
+    bottoms out on the bone and the contact is 20 times stiffer (the heel pad, about 17 mm
+    thick unloaded, compresses 9-11 mm at a running heel strike, De Clercq, Aerts & Kunnen
+    1994, J Biomech 27:1213; the plantar pad under the metatarsal heads is about 1 cm thick;
+    both recalled). Quiet standing (3 mm on each of 8 foot points) stays below it; one sphere
+    carrying the body's weight sinks 9 mm instead of 12 mm.
     """
+    kw.setdefault("bottom", GROUND_BOTTOM)
     return ContactPlane(name=kw.pop("name", "ground"), frame=None, origin=(0.0, 0.0, float(height)),
                         normal=(0.0, 0.0, 1.0), **kw)
 
@@ -413,7 +465,9 @@ class Environment:
                                        k=_positive(f"plane {pl.name!r} stiffness", pl.stiffness),
                                        exponent=_positive(f"plane {pl.name!r} exponent", pl.exponent, False),
                                        damping=_positive(f"plane {pl.name!r} damping", pl.damping),
-                                       mu=_positive(f"plane {pl.name!r} friction", pl.friction))[0])
+                                       mu=_positive(f"plane {pl.name!r} friction", pl.friction),
+                                       bottom=pl.bottom_depth() if pl.bottom is not None else 0.0,
+                                       bottom_k=pl._kb())[0])
             eps = _positive(f"plane {pl.name!r} v_eps", pl.v_eps, False)
             for pn in (names if pl.points is None else pl.points):
                 if pn not in index:
@@ -572,6 +626,8 @@ HEAD_POINTS = ("head.occiput",)
 PAN_BOLSTER_POINTS = ("trochanter",)
 BACK_BOLSTER_POINTS = ("flank",)
 FOOT_PLATE_POINTS = tuple(f"{s}.{p}" for s in ("l", "r") for p in FOOT_POINTS)
+#: the spheres an armrest carries, per side
+ARMREST_POINTS = ("elbow", "forearm")
 
 
 def seated_pose(cm) -> np.ndarray:
@@ -619,6 +675,11 @@ class Seat:
     bolster_damping: float
     friction: float
     foot_friction: float
+    #: elbow rests at the sides (0: none): a patch under each arm's elbow and forearm spheres
+    armrest_length: float = 0.0
+    armrest_width: float = 0.0
+    armrest_stiffness: float = 0.0
+    armrest_damping: float = 0.0
     description: str = ""
     source_geometry: str = ""
 
@@ -633,7 +694,8 @@ class Seat:
         for f in fields(self):
             if f.type in ("float", float):
                 v = getattr(self, f.name)
-                ok = np.isfinite(v) and (v > 0 or (v >= 0 and f.name in ("pan_angle", "back_angle", "headrest_gap")))
+                ok = np.isfinite(v) and (v > 0 or (v >= 0 and (f.name in ("pan_angle", "back_angle", "headrest_gap")
+                                                              or f.name.startswith("armrest_"))))
                 if not ok:
                     raise ValueError(f"seat {self.name!r}: {f.name} = {v!r} must be finite and positive")
 
@@ -697,7 +759,8 @@ def seated_environment(cm, seat: Any = "car", harness: str | None = "3-point", f
     m = cm.model
     contact, belt = _sites(m, "contact."), _sites(m, "belt.")
     need = set(PAN_POINTS + BACK_POINTS + HEAD_POINTS + FOOT_PLATE_POINTS
-               + tuple(f"{s}.{p}" for s in ("l", "r") for p in PAN_BOLSTER_POINTS + BACK_BOLSTER_POINTS))
+               + tuple(f"{s}.{p}" for s in ("l", "r") for p in PAN_BOLSTER_POINTS + BACK_BOLSTER_POINTS
+                       + (ARMREST_POINTS if seat.armrest_stiffness > 0 else ())))
     missing = sorted(need - set(contact))
     if missing:
         raise ValueError(f"Environment.seated needs the subject's contact spheres; the model has no sites "
@@ -774,6 +837,22 @@ def seated_environment(cm, seat: Any = "car", harness: str | None = "3-point", f
                                        axis=tuple(ax), extent=(length / 2, 0.15), depth=0.06,
                                        stiffness=seat.bolster_stiffness / len(names), exponent=1.0,
                                        damping=seat.bolster_damping, friction=seat.friction, points=names))
+    # armrests: a patch parallel to the pan under each arm's elbow and forearm spheres, its
+    # surface 2 mm into the lower of them at the fitted pose (a light preload)
+    if seat.armrest_stiffness > 0:
+        for s in ("l", "r"):
+            names = [f"{s}.{p}" for p in ARMREST_POINTS]
+            Pa = _world(cm, q, contact, names)
+            ra = np.array([contact[k][2] for k in names])
+            low = int(np.argmin(Pa @ npan - ra))
+            o = Pa[low] - npan * (ra[low] - 0.002)
+            ctr = Pa.mean(axis=0)
+            o = o + seat.pan_axis * float((ctr - o) @ seat.pan_axis) + y * float((ctr - o) @ y)
+            planes.append(ContactPlane(name=f"armrest_{s}", frame=fr, origin=tuple(o - f0), normal=tuple(npan),
+                                       axis=tuple(seat.pan_axis),
+                                       extent=(seat.armrest_length / 2, seat.armrest_width / 2), depth=0.05,
+                                       stiffness=seat.armrest_stiffness / len(names), exponent=1.0,
+                                       damping=seat.armrest_damping, friction=seat.friction, points=names))
     belts = _harness(cm, q, harness, seat, fr, f0, belt) if harness is not None else []
     env = Environment(planes=planes, frames=[frame], belts=belts, points=None)
     env.seat = {"seat": seat, "harness": harness, "q": q, "frame": fr}
@@ -936,7 +1015,7 @@ def _static_contacts(cm, ground, pts, q) -> tuple:
     oMi = cm.forward_kinematics(q)
     P = np.array([oMi[b][:3, :3] @ r + oMi[b][:3, 3] for b, r, _ in pts.values()])
     radius = np.array([rad for _, _, rad in pts.values()])
-    return P, ground.stiffness * np.clip(ground.origin[2] + radius - P[:, 2], 0.0, None) ** ground.exponent
+    return P, ground.spring(ground.origin[2] + radius - P[:, 2])
 
 
 def _settle_passive(cm, ground, pts, q0) -> np.ndarray:

@@ -30,9 +30,6 @@ __all__ = ["Seat", "SeatedState", "HARNESSES", "SEATS", "PROVISIONAL_SEATED_POSE
 
 # -- the static problem ----------------------------------------------------------------------
 
-#: a patch of depth D: a cushion of 3 D / 4 on a rigid shell (the contact law's, templates/sim/contact.c.j2)
-BOTTOM_STIFFNESS = 20.0
-BOTTOM_AT = 0.75
 
 
 class _Static:
@@ -83,13 +80,12 @@ class _Static:
         on &= (self.depth == 0) | (d <= self.depth)
         on &= (self.ha == 0) | (np.abs(np.einsum("ij,ij->i", rel, self.u)) <= self.ha)
         on &= (self.hb == 0) | (np.abs(np.einsum("ij,ij->i", rel, self.w)) <= self.hb)
-        # the cushion and its rigid shell (templates/sim/contact.c.j2: cushion_spring)
-        dc = np.clip(d, 0.0, None)
-        hb = BOTTOM_AT * self.depth
-        past = (self.depth > 0) & (dc > hb)
-        h = np.where(past, hb, dc)
-        fn = np.where(on, self.k * (h ** self.e + np.where(past, BOTTOM_STIFFNESS * np.clip(dc - hb, 0.0, None)
-                                                             ** self.e, 0.0)), 0.0)
+        # the cushion and its rigid shell, or the tissue and its bone (ContactPlane.spring)
+        fn = np.zeros(len(d))
+        for k, pl in enumerate(self.env.planes):
+            sel = self.pair_pl == k
+            fn[sel] = pl.spring(d[sel])
+        fn = np.where(on, fn, 0.0)
         f = fn[:, None] * self.n
         np.add.at(F, self.pair_pt, f)
         loads = {}
@@ -180,6 +176,52 @@ class SeatedState:
     weight: float = 0.0
     effort: float = 0.0
     muscle_names: tuple = ()
+    #: (nmuscle,) the part of ``activation`` that holds the posture's torques (without the tone)
+    holding: np.ndarray | None = None
+    #: the model's gravity (m/s^2, world)
+    gravity: tuple = (0.0, 0.0, -9.80665)
+
+    def braced(self, environment: Environment, frame: str | None = None, lead: float = 0.0,
+               samples: int = 2001) -> tuple:
+        """The stimulation of an occupant braced for a known pulse of the seat (a pilot who pulls
+        the ejection handle): the settled tone plus the holding activations scaled with the load
+        factor n(t) = |g - a(t)| / |g| of the seat's frame, ``lead`` s ahead of the pulse, as a
+        ``(t, S)`` table for ``Simulator.run(stimulation=...)``. Each muscle is bounded by 1: a
+        holding torque beyond a muscle's strength at n g is not held.
+
+        Exact for the gravity loads of a pulse along gravity (the ejection seat's): the holding
+        torques of a rigidly carried body are then n times the settled ones. A pulse across
+        gravity (a car's deceleration) tilts the load: refused.
+
+        Raises
+        ------
+        ValueError : no holding activations, a frame that does not exist, a pulse not along gravity.
+        """
+        if self.holding is None:
+            raise ValueError("braced: this SeatedState has no holding activations (settle it with settled_in_seat)")
+        if not (np.isfinite(lead) and lead >= 0):
+            raise ValueError(f"braced: lead must be a non-negative time, got {lead!r}")
+        name = frame if frame is not None else (environment.seat or {}).get("frame")
+        frames = {f.name: f for f in environment.frames}
+        if name not in frames:
+            raise ValueError(f"braced: no frame {name!r} in the environment (frames: {sorted(frames)})")
+        t, _, vel = frames[name].tables()
+        g = np.asarray(self.gravity, float)
+        # the frame's acceleration on a fine grid (the table's own, by differencing its velocity)
+        ts = np.linspace(float(t[0]), float(t[-1]), samples) if len(t) > 1 else np.array([0.0, 1.0])
+        acc = np.gradient(np.c_[[np.interp(ts, t, vel[:, k]) for k in range(3)]].T, ts, axis=0) \
+            if len(t) > 1 else np.zeros((2, 3))
+        geff = g[None, :] - acc
+        across = np.linalg.norm(np.cross(geff, g / np.linalg.norm(g)), axis=1)
+        worst = int(np.argmax(across))
+        if across[worst] > 0.01 * np.linalg.norm(geff[worst]) + 1e-9:
+            raise ValueError(f"braced: the seat's acceleration at t = {ts[worst]:.4g} s is not along gravity "
+                             f"({across[worst]:.3g} m/s^2 across it); the holding torques of a tilted load are "
+                             "not a scale of the settled ones")
+        n = np.linalg.norm(geff, axis=1) / np.linalg.norm(g)
+        n_ahead = np.interp(ts + lead, ts, n)
+        tone = self.activation - self.holding
+        return ts, np.clip(tone[None, :] + self.holding[None, :] * n_ahead[:, None], 0.0, 1.0)
 
     def arm_reflexes(self, k_length: float = 0.4, k_velocity: float = 0.01):
         """Stretch reflexes that hold the seated arms at this posture: a
@@ -285,6 +327,7 @@ def settled_in_seat(cm, environment: Environment, q=None, tone: float = 0.02, to
                                      r[L.MUS.col("q_opt")], r[L.MUS.col("fl_width")], r[L.MUS.col("fl_min")])[0]
                         for r in mus])
     act = np.zeros(len(mnames))
+    hold = np.zeros(len(mnames))
     effort = 0.0
     for i in range(len(mnames)):
         c = int(coord[i])
@@ -293,6 +336,9 @@ def settled_in_seat(cm, environment: Environment, q=None, tone: float = 0.02, to
         need = max(sign[i] * tau[c], 0.0)
         if F0[i] > 0:
             act[i] = (base + need) / F0[i]
+            hold[i] = need / F0[i]
             effort = max(effort, need / F0[i])
-    return SeatedState(q=qs, v=np.zeros(m.nv), activation=np.clip(act, 0.0, 1.0), residual=res, loads=loads,
-                       weight=W, effort=effort, muscle_names=tuple(mnames))
+    act = np.clip(act, 0.0, 1.0)
+    return SeatedState(q=qs, v=np.zeros(m.nv), activation=act, residual=res, loads=loads,
+                       weight=W, effort=effort, muscle_names=tuple(mnames),
+                       holding=np.minimum(hold, act), gravity=tuple(float(x) for x in m.gravity))

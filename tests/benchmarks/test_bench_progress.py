@@ -1,6 +1,6 @@
 """The progress callback's cost (issue 12, "Speed"): target < 1 % of a run.
 
-The same simulation (the full default body standing on the ground, ROS2 at dt = 5e-4 s, 4 s
+The same simulation (the full default body released standing on the ground, ROS2 at dt = 5e-4 s, 4 s
 simulated, all muscles active) runs with and without a progress callback, interleaved in this
 process; the callback is what ``hbe run`` shows: a tqdm bar (here into a string buffer, since
 the benchmark has no terminal). The compiled loop calls its hook every 32 steps whether or not
@@ -53,7 +53,9 @@ def _bar_callback(duration: float):
 def test_progress_callback_cost(benchmark, full_body):
     """Target: a run with the progress callback ≤ 1.01× the same run without (reported)."""
     sim = Simulator(full_body, integrator="implicit", dt=5e-4)
-    kw = dict(environment=Environment.standing(), q0=full_body.standing_pose(), stimulation=0.05, record_every=0.01)
+    # (every contact sphere against the ground: the unheld body tips over and lies down; on its
+    # foot points alone it would fall through the floor)
+    kw = dict(environment=Environment.lying(), q0=full_body.standing_pose(), stimulation=0.05, record_every=0.01)
 
     def run(progress):
         t0, c0 = time.perf_counter(), time.thread_time()
