@@ -16,7 +16,7 @@ import pytest
 from _helpers import mass_above
 
 from hbe_sym import scenarios
-from hbe_sym.injury import DRI_OMEGA, DRI_ZETA, G
+from hbe_sym.injury import DRI_ZETA, G
 
 pytestmark = pytest.mark.slow
 
