@@ -108,7 +108,7 @@ def test_seat_pulse_transmits_m_g_plus_a(full_body):
     onset = np.clip((t - 0.05) / 0.06, 0.0, 1.0)
     acc = a * 0.5 * (1.0 - np.cos(np.pi * onset))
     frame = MovingFrame("seat", t=t, acceleration=np.c_[0 * t, 0 * t, acc])
-    env = Environment.seated(cm, seat="ejection", harness="5-point", frame=frame)
+    env = Environment.seated(cm, seat="ejection", harness="5-point", frame=frame, armrests=True)
     assert {"armrest_l", "armrest_r"} <= {p.name for p in env.planes}
     st = settled_in_seat(cm, env)
     ts, S = st.braced(env)
@@ -148,6 +148,9 @@ def test_braced_refuses_a_pulse_across_gravity(full_body, car):
         st.braced(env2, frame="sled")
     with pytest.raises(ValueError, match="lead"):
         st.braced(env2, lead=-1.0)
+    with pytest.raises(ValueError, match="seat 'car' has no armrests"):
+        Environment.seated(full_body, seat="car", armrests=True)
+    assert not any(p.name.startswith("armrest") for p in Environment.seated(full_body, seat="ejection").planes)
 
 
 def test_three_point_belt_holds_against_10g(full_body, car):

@@ -367,7 +367,7 @@ class Environment:
 
     @classmethod
     def seated(cls, model, seat: Any = "car", harness: str | None = "3-point", frame: "MovingFrame | None" = None,
-               q=None) -> "Environment":
+               q=None, armrests: bool = False) -> "Environment":
         """A seat on a moving frame, fitted to ``model``'s subject sitting in pose ``q``: seat pan,
         backrest, headrest and foot plate as cushioned patches, and a harness (``"lap"``,
         ``"3-point"`` (car), ``"5-point"`` (ejection seat) or None) of webbing belts over the
@@ -379,8 +379,10 @@ class Environment:
             :class:`Seat`.  frame : the seat's motion (default: at rest;
             e.g. :meth:`MovingFrame.pulse`); its name becomes the seat's frame.
         q : the seated pose (default :func:`seated_pose`).
+        armrests : add the seat's elbow rests (``armrest_*`` in seats.toml; the ejection seat has
+            them) under the forearms; a seat without them is a ``ValueError``.
         """
-        return seated_environment(model, seat=seat, harness=harness, frame=frame, q=q)
+        return seated_environment(model, seat=seat, harness=harness, frame=frame, q=q, armrests=armrests)
 
     def _model_points(self, model, prefix: str, names=None) -> dict:
         out = {}
@@ -740,7 +742,7 @@ def _world(cm, q, sites: dict, names) -> np.ndarray:
 
 
 def seated_environment(cm, seat: Any = "car", harness: str | None = "3-point", frame: MovingFrame | None = None,
-                       q=None) -> Environment:
+                       q=None, armrests: bool = False) -> Environment:
     """The seat and harness of :meth:`Environment.seated`, fitted to ``cm``'s subject in pose ``q``.
 
     The fit: the pelvis leans back so that the thighs lie along the pan; the body is translated
@@ -756,11 +758,13 @@ def seated_environment(cm, seat: Any = "car", harness: str | None = "3-point", f
         raise ValueError(f"seat must be a seat name {sorted(SEATS)} or a Seat, got {seat!r}")
     if harness is not None and harness not in HARNESSES:
         raise ValueError(f"unknown harness {harness!r}; harnesses are {list(HARNESSES)} (or None)")
+    if armrests and not seat.armrest_stiffness > 0:
+        raise ValueError(f"seat {seat.name!r} has no armrests (armrest_* in seats.toml)")
     m = cm.model
     contact, belt = _sites(m, "contact."), _sites(m, "belt.")
     need = set(PAN_POINTS + BACK_POINTS + HEAD_POINTS + FOOT_PLATE_POINTS
                + tuple(f"{s}.{p}" for s in ("l", "r") for p in PAN_BOLSTER_POINTS + BACK_BOLSTER_POINTS
-                       + (ARMREST_POINTS if seat.armrest_stiffness > 0 else ())))
+                       + (ARMREST_POINTS if armrests else ())))
     missing = sorted(need - set(contact))
     if missing:
         raise ValueError(f"Environment.seated needs the subject's contact spheres; the model has no sites "
@@ -839,7 +843,7 @@ def seated_environment(cm, seat: Any = "car", harness: str | None = "3-point", f
                                        damping=seat.bolster_damping, friction=seat.friction, points=names))
     # armrests: a patch parallel to the pan under each arm's elbow and forearm spheres, its
     # surface 2 mm into the lower of them at the fitted pose (a light preload)
-    if seat.armrest_stiffness > 0:
+    if armrests:
         for s in ("l", "r"):
             names = [f"{s}.{p}" for p in ARMREST_POINTS]
             Pa = _world(cm, q, contact, names)
