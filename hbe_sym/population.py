@@ -29,7 +29,9 @@ Reproducibility. A subject's run depends only on its inputs and the scenario's o
 scenarios are deterministic, the compiled code is re-entrant, and every subject gets its own
 seed (:func:`subject_seed`, a hash of its inputs and of the study's ``seed`` option if given,
 never a process-wide counter or the clock), passed to a scenario that takes ``seed`` and set as the NumPy and ``random`` global seeds during
-its run (restored after). The same subject gives the same figures bit for bit on any worker.
+its run (restored after), and every run uses one BLAS/LAPACK thread (threadpoolctl), whatever the
+machine's cores: the seated settles' least-squares solves (LAPACK) give other last bits with other
+thread counts. The same subject gives the same figures bit for bit on any worker.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 __all__ = ["run", "summarize", "sweep", "fuzzy", "subject_table", "subject_seed", "flatten_report",
            "INPUT_COLUMNS", "STATUS_COLUMNS"]
@@ -395,7 +398,9 @@ def _run_one(task: dict) -> dict:
         kw["seed"] = seed
     row = {"status": "ok", "error": ""}
     try:
-        with _seeded(seed):
+        # one BLAS/LAPACK thread, as on a Dask worker (its nanny sets OMP_NUM_THREADS=1): the
+        # settles' least-squares solves give other last bits on other thread counts
+        with _seeded(seed), threadpool_limits(limits=1):
             report = fn(cm, **kw).report
     except (SimulationError, SettleError) as e:
         # a subject whose run stops is a failed row with the reason (and the figures the run gave)

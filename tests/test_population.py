@@ -16,6 +16,7 @@ import signal
 import numpy as np
 import pandas as pd
 import pytest
+from threadpoolctl import threadpool_limits
 
 from hbe_sym import population, scenarios
 from hbe_sym.body.subject import Subject
@@ -77,7 +78,9 @@ def test_row_is_the_scenarios_own_report(serial, full_body):
     # subject 5 run directly through the scenario: the row holds its report, figure for figure
     r = serial.loc[5]
     s = Subject(r["height"], r["mass"], r["sex"])
-    rep = scenarios.ejection(full_body.with_subject(s), **SHORT).report
+    # (a study runs each subject on one BLAS thread, as Dask's workers do: the same here)
+    with threadpool_limits(limits=1):
+        rep = scenarios.ejection(full_body.with_subject(s), **SHORT).report
     assert r["lumbar_load_peak"] == rep["lumbar_load_peak"] and r["HIC15"] == rep["HIC15"]
     for lv, f in rep["spine_compression_peak"].items():
         assert r[f"spine_compression_peak.{lv}"] == f
