@@ -212,7 +212,14 @@ def test_full_body_falls_on_its_side_and_the_root_switches(full_body):
     # lie propped on its shoulder at 59 deg, still in the second chart: the rule's hysteresis)
     assert ch[0] == 0 and ch[-1] == 1 and np.abs(roll).max() > np.radians(60)
     assert on.info["chart_switch_jump"] < 1e-9 and on.info["chart_switch_jump_rate"] < 1e-9
-    assert bal_on < 1.05 * bal_off
+    # until the first switch of any joint the two runs are one run; after it the fall is chaotic
+    # (each landing on the ground's bottoming tissue amplifies the charts' different rounding) and
+    # the runs land differently, so their worst energy residuals differ by what the landings
+    # store (measured 134 J against 120 J; 123.2 against 123.4 J with the ground's plain law,
+    # before the tissue's bottoming)
+    first = np.flatnonzero(np.any(np.diff(on.charts, axis=0) != 0, axis=1))[0] + 1
+    assert np.array_equal(on.q[:first], off.q[:first]) and np.array_equal(on.work[:first], off.work[:first])
+    assert bal_on < 1.25 * bal_off
     # the root's active chart stays well conditioned; the first chart alone would not
     seqs = ("zxy", "zyx")
     r0 = m.coordinate_id("pelvis_rx")
