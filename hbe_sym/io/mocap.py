@@ -65,6 +65,8 @@ class MarkerData:
     platforms : per plate, ezc3d's computed signals (``force``, ``moment``, ``center_of_pressure``,
     ``Tz``: (Ta, 3) at the analog rate; ``unit_force``, ``unit_moment``, ``unit_position``;
     ``corners`` (3, 4), ``origin``), in the file's lab axes and units, not mapped.
+    ground_reactions : per plate, its :class:`GroundReaction` on the subject in SI and this
+    project's axes (:func:`c3d_ground_reactions`), empty when the file has no plate.
     """
     times: np.ndarray
     names: tuple
@@ -77,6 +79,7 @@ class MarkerData:
     analog_rate: float = 0.0
     force_plates: dict = field(default_factory=dict)
     platforms: list = field(default_factory=list)
+    ground_reactions: list = field(default_factory=list)
 
     def __post_init__(self):
         self.times = np.asarray(self.times, float)
@@ -211,7 +214,7 @@ def read_trc(path, rotation="y_up") -> MarkerData:
 
 
 # -- C3D -----------------------------------------------------------------------------------------
-def read_c3d(path, rotation="z_up") -> MarkerData:
+def read_c3d(path, rotation="z_up", plates: bool = True, threshold: float = 20.0) -> MarkerData:
     """Read a C3D file with ``ezc3d`` (``pip install hbe-sym[mocap]``).
 
     Parameters
@@ -224,7 +227,10 @@ def read_c3d(path, rotation="z_up") -> MarkerData:
     negative residual (the C3D mark of an invalid point) are missing. Analog channels (e.g. the
     force plates' raw signals) come as ezc3d gives them, (Ta, C) at ``ANALOG:RATE``; the
     ``FORCE_PLATFORM`` parameters and ezc3d's per-plate force, moment and centre of pressure as
-    raw arrays (file units and lab axes, not mapped: ``force_plates``, ``platforms``).
+    raw arrays (file units and lab axes, not mapped: ``force_plates``, ``platforms``); with
+    ``plates`` (default) the plates' ground reactions on the subject in SI and this project's
+    axes too (``ground_reactions``, :func:`c3d_ground_reactions` with ``threshold`` N; a plate of
+    a TYPE other than 2 or 4 is then a ValueError: pass ``plates=False`` to read the markers).
     """
     try:
         import ezc3d
@@ -254,20 +260,22 @@ def read_c3d(path, rotation="z_up") -> MarkerData:
     analogs = an[0].T if an.size else np.zeros((0, 0))
     alabels = tuple(par["ANALOG"]["LABELS"]["value"]) if an.size else ()
     arate = float(c["header"]["analogs"]["frame_rate"]) if an.size else 0.0
-    plates, platforms = {}, []
+    plate_par, platforms = {}, []
     fp = par.get("FORCE_PLATFORM", {})
     used = np.asarray(fp.get("USED", {}).get("value", [0])).ravel()
     if used.size and int(used[0]) > 0:
         for k, v in fp.items():
             if k != "__METADATA__" and isinstance(v, dict) and "value" in v:
-                plates[k] = np.array(v["value"])
+                plate_par[k] = np.array(v["value"])
         # ezc3d's per-plate force, moment, centre of pressure and free moment, (Ta, 3) each, in
         # the file's lab axes and units (unit_force, unit_moment, unit_position): not mapped
         for p in ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]:
             platforms.append({k: (np.asarray(v, float).T if np.ndim(v) == 2 and k not in ("corners", "cal_matrix")
                                   else (np.asarray(v) if np.ndim(v) else v)) for k, v in p.items()})
+    grf = c3d_ground_reactions(c, rotation=R, threshold=threshold, path=path) if plates and platforms else []
     return MarkerData(times, labels, X @ R.T, rate, units=str(units), rotation=R, analogs=analogs,
-                      analog_names=alabels, analog_rate=arate, force_plates=plates, platforms=platforms)
+                      analog_names=alabels, analog_rate=arate, force_plates=plate_par, platforms=platforms,
+                      ground_reactions=grf)
 
 
 # -- OpenSim .mot / .sto --------------------------------------------------------------------------
@@ -323,6 +331,279 @@ def read_sto(path) -> TableData:
     deg = header.get("inDegrees")
     in_degrees = None if deg is None else deg.lower() in ("yes", "true", "1")
     return TableData(data[:, 0], tuple(labels[1:]), data[:, 1:], header, in_degrees)
+
+
+# -- ground reactions: force plates -------------------------------------------------------------
+#: newtons per unit of a force channel's declared unit
+_FORCE_N = {"n": 1.0, "kn": 1e3}
+#: newton metres per unit of a moment channel's declared unit
+_MOMENT_NM = {"nm": 1.0, "n.m": 1.0, "n*m": 1.0, "n m": 1.0, "nmm": 1e-3, "n.mm": 1e-3, "n*mm": 1e-3, "n mm": 1e-3,
+              "knm": 1e3, "kn.m": 1e3}
+
+
+@dataclass
+class GroundReaction:
+    """One force plate's ground reaction on the subject, in SI and this project's axes.
+
+    Attributes
+    ----------
+    name : the plate's label (``"plate1"``, or the column prefix of a .mot file).
+    times : (Ta,) s, the plate's sampling times.
+    force : (Ta, 3) N, the force the plate applies to the subject (world axes).
+    cop : (Ta, 3) m, the centre of pressure, on the plate's surface (world).
+    moment : (Ta, 3) N m, the free moment (a couple about the vertical) the plate applies to the
+        subject.
+    loaded : (Ta,) bool, where the normal force exceeds the threshold the reaction was read with;
+        elsewhere force and moment are 0 and the centre of pressure is the plate's centre (never
+        NaN).
+    corners : (4, 3) m, the plate's corners in world axes (NaN-free; zeros for a .mot table).
+    """
+    name: str
+    times: np.ndarray
+    force: np.ndarray
+    cop: np.ndarray
+    moment: np.ndarray
+    loaded: np.ndarray
+    corners: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+
+    def stance(self) -> list:
+        """The loaded runs as (first, last) sample index pairs."""
+        d = np.diff(np.concatenate([[0], self.loaded.astype(int), [0]]))
+        return [(int(s), int(e) - 1) for s, e in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
+
+    def at(self, times, cutoff_hz=None, order: int = 4) -> "GroundReaction":
+        """The reaction at other times (e.g. the marker frames): optionally low-passed first
+        (:func:`lowpass`, the same zero-lag filter as the kinematics), then linearly interpolated.
+        The wrench about the world origin is what is filtered and interpolated (force, and moment
+        M = c × F + T); the centre of pressure and free moment are recovered from it where the
+        plate is loaded (as a plate computes them), else set as in the unloaded samples."""
+        t = np.asarray(times, float)
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise ValueError(f"GroundReaction.at: times must be a 1-D array of finite times, got shape {t.shape}")
+        lo, hi = self.times[0], self.times[-1]
+        if len(t) and (t[0] < lo - 1e-9 or t[-1] > hi + 1e-9):
+            raise ValueError(f"GroundReaction.at: {self.name}: times {t[0]:g}..{t[-1]:g} s reach outside the "
+                             f"plate's record {lo:g}..{hi:g} s")
+        # the wrench about the world origin is linear in the samples: filter and interpolate it
+        F = self.force
+        M = np.cross(self.cop, F) + self.moment
+        W = np.hstack([F, M])
+        if cutoff_hz is not None:
+            W = lowpass(self.times, W, cutoff_hz, order)
+        Wt = np.column_stack([np.interp(t, self.times, W[:, k]) for k in range(6)])
+        loaded = np.interp(t, self.times, self.loaded.astype(float)) > 0.5
+        Ft, Mt = Wt[:, :3], Wt[:, 3:]
+        cop, T = _cop_on_plane(Ft, Mt, self._plane(), loaded)
+        Ft[~loaded] = 0.0
+        return GroundReaction(self.name, t, Ft, cop, T, loaded, self.corners.copy())
+
+    def _plane(self):
+        # the plate's surface: its centre and unit normal (world); a .mot table's: z = the mean COP height
+        if np.any(self.corners):
+            c = self.corners.mean(axis=0)
+            n = np.cross(self.corners[0] - self.corners[2], self.corners[1] - self.corners[3])
+            return c, n / np.linalg.norm(n) * np.sign(n[2] if n[2] else 1.0)
+        z = float(np.mean(self.cop[self.loaded, 2])) if self.loaded.any() else 0.0
+        x0 = self.cop[self.loaded].mean(axis=0) if self.loaded.any() else np.zeros(3)
+        return np.array([x0[0], x0[1], z]), np.array([0.0, 0.0, 1.0])
+
+
+def _cop_on_plane(F, M, plane, loaded):
+    """Centre of pressure and free moment of the wrench (F, M about the world origin) on a plane
+    (centre c0, unit normal n): the point c = c0 + d of the plane (d ⟂ n) where the moment
+    M_0 − d × F left over is along n (M_0 the moment about c0): d = n × M_0 / (F·n), and the free
+    moment T = ((M_0 − d × F)·n) n. For a horizontal plate this is the usual
+    c_x = −M_y / F_z, c_y = M_x / F_z (Winter 2009, sec. 5.2.6)."""
+    c0, n = plane
+    M0 = M - np.cross(c0, F)                       # moment about the plane's centre
+    Fn = F @ n
+    cop = np.tile(c0, (len(F), 1))
+    T = np.zeros_like(F)
+    ok = loaded & (np.abs(Fn) > 0)
+    # on the plane, M0 = d × F + T n with d ⟂ n: n × M0 = (n·F) d − (n·d) F = (F·n) d
+    d = np.cross(n, M0[ok]) / Fn[ok, None]
+    cop[ok] = c0 + d
+    T[ok] = np.outer(((M0[ok] - np.cross(d, F[ok])) @ n), n)
+    return cop, T
+
+
+def _plate_units(par, channels, what):
+    # the scale of a plate's force and moment channels from ANALOG:UNITS (N and N mm when absent)
+    units = list(par.get("ANALOG", {}).get("UNITS", {}).get("value", []))
+    out = []
+    for k, ch in enumerate(channels):
+        u = str(units[ch]).strip().lower().replace(" ", "") if ch < len(units) and str(units[ch]).strip() else None
+        table, default = (_FORCE_N, "n") if k < 3 else (_MOMENT_NM, "nmm")
+        u = default if u is None else u
+        if u not in table:
+            raise ValueError(f"{what}: analog channel {ch + 1} of the plate has unit {units[ch]!r}; expected "
+                             f"{'a force unit' if k < 3 else 'a moment unit'} among {sorted(table)}")
+        out.append(table[u])
+    return np.array(out)
+
+
+def c3d_ground_reactions(c, rotation="z_up", threshold: float = 20.0, path="<c3d>") -> list:
+    """The ground reactions of a C3D file's force plates (``FORCE_PLATFORM`` TYPE 2 or 4), from
+    its own parameters: an ``ezc3d.c3d`` object or a path.
+
+    Per plate ``k``: the six channels ``CHANNEL[:, k]`` of the analogs (ezc3d has applied
+    ``ANALOG:OFFSET``, ``SCALE`` and ``GEN_SCALE``: value = (raw − offset) · scale · gen_scale),
+    for TYPE 4 multiplied by ``CAL_MATRIX[:, :, k]`` (rows: the output channels Fx..Mz), scaled
+    from ``ANALOG:UNITS`` (N, kN; N mm, N m) to SI, are the force F and the moment M about the
+    plate's sensor origin that the subject applies TO the plate, in plate axes. The plate's axes
+    come from ``CORNERS`` (lab, ``POINT:UNITS``; corner 1 in the +x +y quadrant, 2 in −x +y,
+    3 in −x −y, 4 in +x −y: x along 1 − 2 + 4 − 3, y along 1 − 4 + 2 − 3, z = x × y) and the
+    surface centre is the corners' mean; ``ORIGIN`` is the sensor origin to the surface centre
+    in plate axes, its z negative (a positive one is negated, the C3D rule that Visual3D and
+    ezc3d apply). Then, on the surface (Winter 2009, sec. 5.2.6; the C3D User Guide, the
+    FORCE_PLATFORM group): M_c = M − ORIGIN × F, centre of pressure (−M_c,y / F_z, M_c,x / F_z, 0)
+    from the centre, free moment T_z = M_c,z − (c_x F_y − c_y F_x), all rotated to the lab and
+    by ``rotation`` to this project's axes. The reaction ON the subject is −F and −T.
+
+    Samples whose normal force is below ``threshold`` N are unloaded (``GroundReaction.loaded``
+    False): force and moment 0, the centre of pressure the plate's centre, so that no NaN comes
+    out of a division by a vanishing F_z.
+    """
+    try:
+        import ezc3d
+    except ImportError:  # pragma: no cover - the extra is in the test set
+        raise ImportError("c3d_ground_reactions needs ezc3d: pip install 'hbe-sym[mocap]'") from None
+    if not isinstance(c, ezc3d.c3d):
+        path = Path(c)
+        if not path.is_file():
+            raise FileNotFoundError(f"c3d_ground_reactions: no file {path}")
+        c = ezc3d.c3d(str(path))
+    what = f"c3d_ground_reactions: {path}"
+    R = _rotation(rotation, "c3d_ground_reactions")
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"c3d_ground_reactions: threshold must be a positive force in N, got {threshold!r}")
+    par = c["parameters"]
+    fp = par.get("FORCE_PLATFORM", {})
+    used = np.asarray(fp.get("USED", {}).get("value", [0])).ravel()
+    if not used.size or int(used[0]) <= 0:
+        return []
+    nplate = int(used[0])
+    units = par["POINT"]["UNITS"]["value"][0] if "UNITS" in par["POINT"] and par["POINT"]["UNITS"]["value"] \
+        else None
+    if units is None:
+        raise ValueError(f"{what}: POINT:UNITS is missing; the plates' CORNERS and ORIGIN have no unit")
+    lscale = _unit_scale(units, path, "c3d_ground_reactions")
+    types = np.asarray(fp["TYPE"]["value"]).ravel().astype(int)
+    corners = np.asarray(fp["CORNERS"]["value"], float).reshape(3, 4, -1, order="F") \
+        if np.ndim(fp["CORNERS"]["value"]) != 3 else np.asarray(fp["CORNERS"]["value"], float)
+    origins = np.asarray(fp["ORIGIN"]["value"], float).reshape(3, -1)
+    channel = np.asarray(fp["CHANNEL"]["value"]).reshape(np.shape(fp["CHANNEL"]["value"])[0], -1).astype(int)
+    an = np.asarray(c["data"]["analogs"], float)
+    if not an.size:
+        raise ValueError(f"{what}: FORCE_PLATFORM:USED is {nplate} but the file has no analog channels")
+    A = an[0].T                                            # (Ta, C)
+    arate = float(c["header"]["analogs"]["frame_rate"])
+    first = int(c["header"]["points"]["first_frame"])
+    prate = float(c["header"]["points"]["frame_rate"])
+    times = first / prate + np.arange(A.shape[0]) / arate
+    out = []
+    for k in range(nplate):
+        tp = int(types[k]) if k < types.size else None
+        if tp not in (2, 4):
+            raise ValueError(f"{what}: plate {k + 1} has FORCE_PLATFORM:TYPE {tp}; only types 2 and 4 (six "
+                             f"channels Fx, Fy, Fz, Mx, My, Mz) are read")
+        ch = channel[:6, k] - 1
+        if np.any(ch < 0) or np.any(ch >= A.shape[1]):
+            raise ValueError(f"{what}: plate {k + 1}: FORCE_PLATFORM:CHANNEL {list(ch + 1)} names channels "
+                             f"outside the file's {A.shape[1]} analogs")
+        S = A[:, ch]
+        if tp == 4:
+            cal = np.asarray(fp["CAL_MATRIX"]["value"], float)
+            if cal.ndim != 3 or cal.shape[:2] != (6, 6) or cal.shape[2] <= k:
+                raise ValueError(f"{what}: plate {k + 1} is TYPE 4 but FORCE_PLATFORM:CAL_MATRIX has shape "
+                                 f"{cal.shape}, not (6, 6, {nplate})")
+            S = S @ cal[:, :, k].T
+        S = S * _plate_units(par, ch, f"{what}: plate {k + 1}")
+        if not np.all(np.isfinite(S)):
+            raise ValueError(f"{what}: plate {k + 1}: its analog channels hold NaN or infinite samples")
+        Fp, Mp = S[:, :3], S[:, 3:]
+        # the plate's axes in the lab from its corners (C3D corner order)
+        C = corners[:, :, k].T * lscale                    # (4, 3) lab
+        ex = (C[0] - C[1]) + (C[3] - C[2])
+        ey = (C[0] - C[3]) + (C[1] - C[2])
+        ez = np.cross(ex, ey)
+        if np.linalg.norm(ez) < 1e-9 * max(np.linalg.norm(ex) * np.linalg.norm(ey), 1e-300):
+            raise ValueError(f"{what}: plate {k + 1}: FORCE_PLATFORM:CORNERS {C.tolist()} do not span a plane")
+        ex = ex / np.linalg.norm(ex)
+        ez = ez / np.linalg.norm(ez)
+        P = np.column_stack([ex, np.cross(ez, ex), ez])  # plate axes -> lab
+        o = origins[:, k] * lscale
+        if o[2] > 0:
+            o = -o
+        # moment about the surface centre, centre of pressure and free moment, in plate axes
+        Mc = Mp - np.cross(o, Fp)
+        loaded = np.abs(Fp[:, 2]) > threshold
+        d = np.zeros_like(Fp)
+        d[loaded, 0] = -Mc[loaded, 1] / Fp[loaded, 2]
+        d[loaded, 1] = Mc[loaded, 0] / Fp[loaded, 2]
+        Tz = np.where(loaded, Mc[:, 2] - (d[:, 0] * Fp[:, 1] - d[:, 1] * Fp[:, 0]), 0.0)
+        centre = C.mean(axis=0)
+        # to the lab, then to this project's axes; the reaction on the subject is minus the load
+        F = -(Fp @ P.T) @ R.T
+        F[~loaded] = 0.0
+        cop = (centre + d @ P.T) @ R.T
+        T = -(np.outer(Tz, P[:, 2])) @ R.T
+        out.append(GroundReaction(f"plate{k + 1}", times.copy(), F, cop, T, loaded, C @ R.T))
+    return out
+
+
+def read_grf_mot(source, rotation="y_up", threshold: float = 20.0) -> list:
+    """The ground reactions of an OpenSim ground-reaction table (.mot / .sto, or its
+    :class:`TableData`): per prefix ``p`` the columns ``p ground_force_vx, _vy, _vz`` (N, the
+    force applied to the body), ``p ground_force_px, _py, _pz`` (m, the point: the centre of
+    pressure) and, when present, ``p ground_torque_x, _y, _z`` (N m, the free moment), as
+    OpenSim's ExternalLoads read them (``ground_force_v`` / ``1_ground_force_v``,
+    ``l_ground_force_v`` ... or ``ground_force_r_v`` ...). Axes are mapped by ``rotation`` (default
+    OpenSim's Y-up ground). Samples with a vertical force below ``threshold`` N are unloaded
+    (force and moment 0, the point held at the last loaded one: never NaN)."""
+    import re
+
+    tab = source if isinstance(source, TableData) else read_sto(source)
+    R = _rotation(rotation, "read_grf_mot")
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"read_grf_mot: threshold must be a positive force in N, got {threshold!r}")
+    groups = []
+    for lab in tab.labels:
+        m = re.fullmatch(r"(.*?)ground_force_(.*?)vx", lab)
+        if m:
+            groups.append((m.group(1), m.group(2)))
+    if not groups:
+        raise ValueError(f"read_grf_mot: no '<prefix>ground_force_vx' column; the columns are {list(tab.labels)}")
+    out = []
+    for pre, mid in groups:
+        def cols(stem, axes="xyz"):
+            names = [f"{pre}{stem}{a}" for a in axes]
+            miss = [n for n in names if n not in tab.labels]
+            return names, miss
+        fn, miss = cols(f"ground_force_{mid}v")
+        pn, pmiss = cols(f"ground_force_{mid}p")
+        if miss or pmiss:
+            raise ValueError(f"read_grf_mot: the force {pre + 'ground_force_' + mid!r} lacks the columns "
+                             f"{miss + pmiss}")
+        tn, tmiss = cols(f"ground_torque_{mid}")
+        F = np.column_stack([tab.column(n) for n in fn])
+        c = np.column_stack([tab.column(n) for n in pn])
+        T = np.zeros_like(F) if tmiss else np.column_stack([tab.column(n) for n in tn])
+        for arr, nm in ((F, fn), (c, pn), (T, tn)):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"read_grf_mot: columns {nm} hold NaN or infinite samples")
+        F, c, T = F @ R.T, c @ R.T, T @ R.T
+        loaded = np.abs(F[:, 2]) > threshold
+        F[~loaded] = 0.0
+        T[~loaded] = 0.0
+        # an unloaded sample's point is arbitrary in the file: hold the nearest loaded one
+        if loaded.any() and not loaded.all():
+            idx = np.flatnonzero(loaded)
+            near = idx[np.clip(np.searchsorted(idx, np.arange(len(F))), 0, len(idx) - 1)]
+            c = np.where(loaded[:, None], c, c[near])
+        name = (pre + mid).strip("_") or "plate"
+        out.append(GroundReaction(name, tab.times.copy(), F, c, T, loaded))
+    return out
 
 
 # -- filtering -----------------------------------------------------------------------------------
