@@ -388,9 +388,13 @@ class GroundReaction:
         F = self.force
         M = np.cross(self.cop, F) + self.moment
         W = np.hstack([F, M])
+        ts = self.times
         if cutoff_hz is not None:
-            W = lowpass(self.times, W, cutoff_hz, order)
-        Wt = np.column_stack([np.interp(t, self.times, W[:, k]) for k in range(6)])
+            # a table's times may be rounded (OpenSim writes 4 decimals): filter on the uniform grid
+            ts = np.linspace(lo, hi, len(self.times))
+            W = np.column_stack([np.interp(ts, self.times, W[:, k]) for k in range(6)])
+            W = lowpass(ts, W, cutoff_hz, order)
+        Wt = np.column_stack([np.interp(t, ts, W[:, k]) for k in range(6)])
         loaded = np.interp(t, self.times, self.loaded.astype(float)) > 0.5
         Ft, Mt = Wt[:, :3], Wt[:, 3:]
         cop, T = _cop_on_plane(Ft, Mt, self._plane(), loaded)
@@ -754,9 +758,69 @@ class IKResult:
     converged: np.ndarray
 
 
+def _is_body_point(spec) -> bool:
+    # (body, (x, y, z)): a point fixed on a body, in its frame
+    return (isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], str)
+            and not isinstance(spec[1], str) and np.shape(spec[1]) == (3,))
+
+
+def _spec_text(spec) -> str:
+    return f"{spec[0]}:{list(np.round(np.asarray(spec[1], float), 4))}" if _is_body_point(spec) else str(spec)
+
+
+class _PointSet:
+    """The model points fitted to markers: each a named point (str), the mean of named points
+    (a tuple of str, e.g. the sacrum between the PSIS), or a point fixed on a body
+    ((body, (x, y, z)) in the body's frame, e.g. a cluster marker registered on a static trial)."""
+
+    def __init__(self, cm, specs, what="inverse_kinematics"):
+        self.cm, self.specs = cm, list(specs)
+        model_points = set(cm.point_names())
+        bodies = set(cm.body_names) | set(getattr(cm.model, "frame_names", ()) or ())
+        self.named = []
+        bad = []
+        for sp in self.specs:
+            if _is_body_point(sp):
+                if sp[0] not in bodies:
+                    bad.append(f"body {sp[0]!r}")
+                continue
+            group = (sp,) if isinstance(sp, str) else tuple(sp)
+            if not group or not all(isinstance(g, str) for g in group):
+                raise ValueError(f"{what}: a model point must be a point name, a tuple of point names or "
+                                 f"(body, (x, y, z)); got {sp!r}")
+            bad += [repr(g) for g in group if g not in model_points]
+            self.named += [g for g in group if g not in self.named]
+        if bad:
+            raise ValueError(f"{what}: the model has no {', '.join(sorted(set(bad)))}")
+        # averaging matrix over the named points
+        self.A = np.zeros((len(self.specs), len(self.named)))
+        for k, sp in enumerate(self.specs):
+            if not _is_body_point(sp):
+                group = (sp,) if isinstance(sp, str) else tuple(sp)
+                for g in group:
+                    self.A[k, self.named.index(g)] += 1.0 / len(group)
+        self.local = [(k, sp[0], np.asarray(sp[1], float)) for k, sp in enumerate(self.specs) if _is_body_point(sp)]
+
+    def positions(self, q, rows=None) -> np.ndarray:
+        out = self.A @ self.cm.point_positions(q, self.named) if self.named else np.zeros((len(self.specs), 3))
+        for k, body, x in self.local:
+            T = self.cm.body_pose(q, body)
+            out[k] = T[:3, 3] + T[:3, :3] @ x
+        return out if rows is None else out[rows]
+
+    def jacobians(self, q, rows=None) -> np.ndarray:
+        nv = int(self.cm.nv)
+        if self.named:
+            out = np.einsum("kp,pij->kij", self.A, self.cm.point_jacobians(q, self.named))
+        else:
+            out = np.zeros((len(self.specs), 3, nv))
+        for k, body, x in self.local:
+            out[k] = self.cm.jacobian(q, body, x)[:3]
+        return out if rows is None else out[rows]
+
+
 def _pairs(cm, markers: MarkerData, names):
-    # (marker label, model point) pairs; unknown markers and points refused by name
-    model_points = set(cm.point_names())
+    # (marker label, model point spec) pairs; unknown markers and points refused by name
     if names is None:
         pairs = [(m, m) for m in markers.names]
     elif isinstance(names, dict):
@@ -766,7 +830,9 @@ def _pairs(cm, markers: MarkerData, names):
     absent = [m for m, _ in pairs if m not in markers.names]
     if absent:
         raise ValueError(f"inverse_kinematics: the trial has no markers {absent}; it has {list(markers.names)}")
-    unknown = [f"{m!r}" + (f" (as {p!r})" if p != m else "") for m, p in pairs if p not in model_points]
+    model_points = set(cm.point_names())
+    unknown = [f"{m!r}" + (f" (as {p!r})" if p != m else "") for m, p in pairs
+               if isinstance(p, str) and p not in model_points]
     if unknown:
         raise ValueError(f"inverse_kinematics: the model names no point for the markers {', '.join(unknown)}; "
                          f"pass names= (a list of markers to fit, or a dict marker -> model point, e.g. "
@@ -795,7 +861,10 @@ def inverse_kinematics(cm, markers: MarkerData, weights=None, q0=None, names=Non
     weights : per marker, a dict {marker: w} (missing ones 1) or an (M,) array, w >= 0.
     q0 : (nq,) the first frame's start (default zeros).
     names : which markers to fit and to what: None (every marker, each a model point of the
-        same name), a list of markers, or a dict {marker: model point}.
+        same name), a list of markers, or a dict {marker: model point}, where a model point is
+        a point name, a tuple of point names (their mean, e.g. a sacral marker between the two
+        PSIS) or ``(body, (x, y, z))``, a point fixed on a body in its frame (a cluster marker
+        placed by :func:`register_markers`).
 
     Markers missing in a frame (NaN) are left out of that frame's fit and get NaN residuals;
     a marker of weight 0 is not fitted but its residual is reported.
@@ -807,6 +876,7 @@ def inverse_kinematics(cm, markers: MarkerData, weights=None, q0=None, names=Non
     pairs = _pairs(cm, markers, names)
     labels = tuple(m for m, _ in pairs)
     points = [p for _, p in pairs]
+    pset = _PointSet(cm, points)
     nq, nv = int(cm.nq), int(cm.nv)
     if nq != nv:
         raise ValueError(f"inverse_kinematics: the model's nq ({nq}) and nv ({nv}) differ; this fit needs "
@@ -842,23 +912,394 @@ def inverse_kinematics(cm, markers: MarkerData, weights=None, q0=None, names=Non
         if not vis.any():
             raise ValueError(f"inverse_kinematics: frame {k} (t = {markers.times[k]:g} s) has none of the "
                              f"fitted markers; fill the gaps (MarkerData.fill_gaps) or trim the trial")
-        pts = [p for p, v in zip(points, vis) if v]
+        rows = np.flatnonzero(vis)
         xk, swk = X[k, vis], sw[vis][:, None]
 
         def fun(qq):
-            return ((cm.point_positions(qq, pts) - xk) * swk).ravel()
+            return ((pset.positions(qq, rows) - xk) * swk).ravel()
 
         def jac(qq):
-            return (cm.point_jacobians(qq, pts) * swk[:, :, None]).reshape(-1, nv)
+            return (pset.jacobians(qq, rows) * swk[:, :, None]).reshape(-1, nv)
 
-        method = "lm" if 3 * len(pts) >= nq else "trf"
+        method = "lm" if 3 * len(rows) >= nq else "trf"
         sol = least_squares(fun, q, jac=jac, method=method, xtol=tol, ftol=tol, gtol=tol,
                             max_nfev=max_iter * (nq + 1))
         q = sol.x
         Q[k] = q
         # every marker seen in the frame gets its residual, a zero-weight one too
-        d = cm.point_positions(q, [p for p, v in zip(points, seen) if v]) - X[k, seen]
+        d = pset.positions(q, np.flatnonzero(seen)) - X[k, seen]
         res[k, seen] = np.linalg.norm(d, axis=1)
         rms[k] = np.sqrt(np.sum(w[vis] * res[k, vis] ** 2) / np.sum(w[vis]))
         its[k], conv[k] = sol.nfev, sol.status > 0
-    return IKResult(markers.times.copy(), Q, res, labels, tuple(points), tuple(cm.coordinate_names), rms, its, conv)
+    return IKResult(markers.times.copy(), Q, res, labels, tuple(_spec_text(p) for p in points),
+                    tuple(cm.coordinate_names), rms, its, conv)
+
+
+# -- registration and scaling to a static trial -------------------------------------------------
+def _static_mean(markers: MarkerData, labels, what: str) -> np.ndarray:
+    # each marker's mean position over the frames where it is seen; a marker never seen refused
+    X = markers.positions[:, [markers._index(m, what) for m in labels]]
+    never = [m for m, k in zip(labels, range(len(labels))) if np.isnan(X[:, k]).any(axis=1).all()]
+    if never:
+        raise ValueError(f"{what}: the markers {never} are missing in every frame of the static trial")
+    with np.errstate(invalid="ignore"):
+        return np.nanmean(X, axis=0)
+
+
+def register_markers(cm, q, static: MarkerData, bodies: dict) -> dict:
+    """Marker placement on a static trial: each marker's body-frame position on its body, from
+    its mean position over the trial and the body's pose at the fitted static pose ``q``
+    (x_body = Rᵀ (x − o)); what OpenSim's Scale tool does when it moves the model's markers to
+    the static trial. ``bodies``: {marker: body}. Returns {marker: (body, (3,) position)}, the
+    form :func:`inverse_kinematics` takes in ``names``."""
+    q = np.asarray(q, float)
+    if q.shape != (int(cm.nq),) or not np.all(np.isfinite(q)):
+        raise ValueError(f"register_markers: q must be {int(cm.nq)} finite numbers, got shape {q.shape}")
+    known = set(cm.body_names) | set(getattr(cm.model, "frame_names", ()) or ())
+    bad = {m: b for m, b in bodies.items() if b not in known}
+    if bad:
+        raise ValueError(f"register_markers: no body {sorted(set(bad.values()))} in the model (markers "
+                         f"{sorted(bad)}); its bodies are {list(cm.body_names)}")
+    X = _static_mean(static, list(bodies), "register_markers")
+    out = {}
+    for (m, b), x in zip(bodies.items(), X):
+        T = cm.body_pose(q, b)
+        out[m] = (b, T[:3, :3].T @ (x - T[:3, 3]))
+    return out
+
+
+@dataclass
+class ScaleResult:
+    """A subject fitted to a static trial: ``subject`` (the input subject with the fitted
+    ``parameters`` as overrides), ``model`` (its Model, the topology of the compiled one),
+    ``q`` the static pose, ``residuals`` (M,) m per marker (``markers``), ``rms`` m, and the
+    compiled model with the fitted subject's numbers (``cm``, no recompile)."""
+    subject: object
+    parameters: dict
+    q: np.ndarray
+    markers: tuple
+    residuals: np.ndarray
+    rms: float
+    model: object
+    cm: object
+
+
+#: the Subject lengths a lower-limb static trial determines (de Leva segment lengths and the
+#: pelvis widths; the rest of the subject follows from them and its tables)
+LEG_SCALE_PARAMETERS = ("segment.pelvis.inter_asis_width", "segment.pelvis.depth",
+                        "segment.thigh_l.length", "segment.thigh_r.length", "segment.shank_l.length",
+                        "segment.shank_r.length", "segment.foot_l.length", "segment.foot_r.length")
+
+
+def scale_to_static(cm, subject, static: MarkerData, names: dict, parameters=LEG_SCALE_PARAMETERS,
+                    model_of=None, weights=None, q0=None, step: float = 1e-5) -> ScaleResult:
+    """Scale a subject to a static trial: the subject's length ``parameters`` (named Subject
+    parameters, metres: segment lengths, pelvis widths; defaults :data:`LEG_SCALE_PARAMETERS`)
+    and the static pose q together, by least squares of the model's landmarks ``names``
+    ({marker: model point}, as :func:`inverse_kinematics` takes them) to the markers' mean
+    positions over the trial:
+
+        min_{p, q}  Σ_m w_m |x_m(q; p) − x̄_m|²
+
+    (scipy.optimize.least_squares, Levenberg-Marquardt). Every other number of the subject
+    follows from the fitted ones through its own tables (a Subject override propagates: the hip
+    height from the leg lengths, masses and inertias from the lengths, the landmarks from the
+    joint centres). The q columns of the Jacobian are the compiled point Jacobians; the p
+    columns forward differences of step ``step`` (relative) through a rebuilt subject and
+    ``cm.with_subject`` (the same compiled code, new numbers).
+
+    Parameters
+    ----------
+    cm : the compiled model (its topology: ``model_of(subject)`` must have the same).
+    subject : the starting :class:`~hbe_sym.body.subject.Subject` (its height and mass are kept:
+        a lab measures them).
+    model_of : subject -> Model (default ``subject.model()``, locked to ``cm``'s coordinates when
+        it has fewer, e.g. :func:`hbe_sym.body.lower_body.lower_body`).
+    weights : {marker: w} (default 1).  q0 : the static pose's start (default zeros).
+    """
+    from scipy.optimize import least_squares
+
+    labels = list(names)
+    X = _static_mean(static, labels, "scale_to_static")
+    specs = [names[m] for m in labels]
+    params = list(parameters)
+    if not params:
+        raise ValueError("scale_to_static: no parameters to fit")
+    unknown = [n for n in params if n not in subject.parameters]
+    if unknown:
+        raise ValueError(f"scale_to_static: the subject has no parameters {unknown}")
+    w = np.array([float((weights or {}).get(m, 1.0)) for m in labels])
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"scale_to_static: weights must be finite and >= 0, got {w}")
+    sw = np.sqrt(w)[:, None]
+    nq = int(cm.nq)
+    q = np.zeros(nq) if q0 is None else np.asarray(q0, float).copy()
+    if q.shape != (nq,):
+        raise ValueError(f"scale_to_static: q0 must have {nq} entries, got shape {q.shape}")
+
+    def model_for(subj):
+        m = model_of(subj) if model_of is not None else subj.model()
+        if model_of is None and m.nq != nq:
+            m = m.locked(keep=cm.coordinate_names)
+        if m.topology_key() != cm.model.topology_key():
+            raise ValueError(f"scale_to_static: the subject's model ({m.name!r}, {m.nbody} bodies, {m.nq} "
+                             f"coordinates) is not the compiled one's ({cm.model.name!r}, {cm.model.nbody} bodies); "
+                             f"pass model_of= (e.g. hbe_sym.body.lower_body.lower_body)")
+        return m
+
+    cache = {}
+
+    def compiled(p):
+        key = tuple(np.round(p, 15))
+        if key not in cache:
+            subj = subject.with_overrides(dict(zip(params, map(float, p))))
+            cache.clear()
+            cache[key] = (subj, cm.with_subject(model_for(subj)))
+        return cache[key]
+
+    p0 = np.array([subject.parameters.value(n) for n in params])
+    _PointSet(compiled(p0)[1], specs, "scale_to_static")      # names checked once
+
+    def fun(x):
+        p, qq = x[:len(params)], x[len(params):]
+        return ((_PointSet(compiled(p)[1], specs).positions(qq) - X) * sw).ravel()
+
+    def jac(x):
+        p, qq = x[:len(params)], x[len(params):]
+        base = _PointSet(compiled(p)[1], specs)
+        f0 = base.positions(qq)
+        Jq = (base.jacobians(qq) * sw[:, :, None]).reshape(-1, nq)
+        Jp = np.empty((Jq.shape[0], len(params)))
+        for i in range(len(params)):
+            h = step * max(abs(p[i]), 1e-3)
+            pp = p.copy()
+            pp[i] += h
+            Jp[:, i] = ((_PointSet(compiled(pp)[1], specs).positions(qq) - f0) * sw).ravel() / h
+        compiled(p)
+        return np.hstack([Jp, Jq])
+
+    sol = least_squares(fun, np.concatenate([p0, q]), jac=jac, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                        max_nfev=200)
+    p, q = sol.x[:len(params)], sol.x[len(params):]
+    if np.any(p <= 0):
+        bad = [n for n, v in zip(params, p) if v <= 0]
+        raise ValueError(f"scale_to_static: the fit made {bad} non-positive; the markers do not determine "
+                         f"them (check the marker map or fit fewer parameters)")
+    subj, cmf = compiled(p)
+    res = np.linalg.norm(_PointSet(cmf, specs).positions(q) - X, axis=1)
+    rms = float(np.sqrt(np.sum(w * res ** 2) / np.sum(w)))
+    return ScaleResult(subj, dict(zip(params, map(float, p))), q, tuple(labels), res, rms, cmf.model, cmf)
+
+
+# -- inverse dynamics from the lab's data -------------------------------------------------------
+@dataclass
+class Contact:
+    """One stance: ``plate`` loaded from ``start`` to ``stop`` (marker frames, inclusive) with
+    its centre of pressure ``distance`` m (mean) from the nearest point of ``body``."""
+    plate: str
+    body: str
+    start: int
+    stop: int
+    t_start: float
+    t_end: float
+    distance: float
+
+
+@dataclass
+class LabResult:
+    """Inverse dynamics of a lab trial (:func:`lab_inverse_dynamics`).
+
+    Attributes
+    ----------
+    t : (T,) s.  q, v, a : (T, nv) the filtered coordinates (rad, m) and their first and second
+    derivatives.  tau : (T, nv) the generalized forces (joint moments N m, forces N; on the
+    root's coordinates the residual loads the measured forces leave).  power : (T, nv) W,
+    tau · v per coordinate.  joint_wrench : (T, njoint, 6) the joint reactions (what the parent
+    applies to the child, at the joint centre, joint-frame axes; force N then moment N m).
+    fext : (T, nbody, 6) the plates' wrenches on the bodies.  contacts : the stances.
+    cutoff_hz : the filter's cut-off.  ik : the :class:`IKResult`.  mass : kg (the model's).
+    """
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tau: np.ndarray
+    power: np.ndarray
+    joint_wrench: np.ndarray
+    fext: np.ndarray
+    coordinate_names: tuple
+    joint_names: tuple
+    body_names: tuple
+    contacts: list
+    cutoff_hz: float
+    ik: IKResult
+    mass: float
+    # what io.storage's writers read of a run: no chart switching, no contact points
+    charts: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contact_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    point_names: tuple = ()
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def dataframe(self, degrees: bool = False):
+        """A pandas DataFrame indexed by time: per coordinate ``<c>`` (rad or, with ``degrees``,
+        deg; m), ``<c>_speed``, ``<c>_moment`` (rotations, N m) or ``<c>_force`` (translations,
+        N), ``<c>_power`` (W); per joint ``<joint>_fx`` … ``_mz`` (N, N m)."""
+        import pandas as pd
+
+        cols = {}
+        for k, c in enumerate(self.coordinate_names):
+            rot = c.rsplit("_", 1)[-1] in ("rx", "ry", "rz")
+            f = 180.0 / np.pi if (degrees and rot) else 1.0
+            cols[c] = self.q[:, k] * f
+            cols[f"{c}_speed"] = self.v[:, k] * f
+            cols[f"{c}_moment" if rot else f"{c}_force"] = self.tau[:, k]
+            cols[f"{c}_power"] = self.power[:, k]
+        for j, jn in enumerate(self.joint_names):
+            for i, comp in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
+                cols[f"{jn}_{comp}"] = self.joint_wrench[:, j, i]
+        return pd.DataFrame(cols, index=pd.Index(self.t, name="time"))
+
+    def to_sto(self, path, what: str = "generalized_forces", overwrite: bool = False):
+        """One quantity as an OpenSim storage file (:func:`hbe_sym.io.storage.write_storage`):
+        ``"generalized_forces"`` (``<c>_moment`` / ``<c>_force``, as OpenSim's Inverse Dynamics
+        tool names them), ``"coordinates"`` (a ``.mot`` in degrees, a ``.sto`` in radians),
+        ``"speeds"``, ``"joint_wrenches"`` (OpenSim's JointReaction names) or ``"powers"``
+        (``<c>_power``, W)."""
+        from .storage import _rows, _write_text, write_storage
+
+        if what == "powers":
+            path = Path(path)
+
+            def body(f):
+                f.write(f"Joint Powers\nversion=1\nnRows={len(self.t)}\nnColumns={len(self.coordinate_names) + 1}\n"
+                        f"inDegrees=no\nendheader\n")
+                f.write("\t".join(["time"] + [f"{c}_power" for c in self.coordinate_names]) + "\n")
+                _rows(f, self.t, self.power, "\t")
+
+            _write_text(path, body, overwrite)
+            return path
+        return write_storage(path, self, what=what, overwrite=overwrite, generalized_forces=self.tau)
+
+
+def _feet(cm, feet):
+    # {body: [points]} the bodies that may stand on a plate, each with the points its sole has
+    if feet is None:
+        feet = {b: None for b in cm.body_names if "foot" in b}
+        if not feet:
+            raise ValueError("lab_inverse_dynamics: the model has no body named like a foot; pass feet= "
+                             "{body: [point names]} for the bodies that may stand on the plates")
+    elif not isinstance(feet, dict):
+        feet = {b: None for b in ([feet] if isinstance(feet, str) else feet)}
+    out = {}
+    for b, pts in feet.items():
+        if b not in cm.body_names:
+            raise ValueError(f"lab_inverse_dynamics: feet names {b!r}, not a body of the model {list(cm.body_names)}")
+        pts = list(cm.point_names(b)) if pts is None else list(pts)
+        if not pts:
+            raise ValueError(f"lab_inverse_dynamics: the body {b!r} has no named points to place a plate's "
+                             f"centre of pressure against; pass feet={{{b!r}: [points]}}")
+        out[b] = pts
+    return out
+
+
+def _body_wrench(cm, q, body, F, c, T):
+    """A world force F at world point c with free moment T, as the wrench on ``body`` (force
+    first, body axes, about the body origin): f = Rᵀ F, n = Rᵀ (T + (c − o) × F)."""
+    P = cm.body_pose(q, body)
+    R, o = P[:, :3, :3], P[:, :3, 3]
+    Rt = np.swapaxes(R, -1, -2)
+    f = np.einsum("nij,nj->ni", Rt, F)
+    n = np.einsum("nij,nj->ni", Rt, T + np.cross(c - o, F))
+    return np.hstack([f, n])
+
+
+def lab_inverse_dynamics(cm, markers: MarkerData, reactions=None, names=None, weights=None,
+                         cutoff_hz=6.0, order: int = 4, q0=None, feet=None, fill_gaps=None,
+                         max_distance: float = 0.25) -> LabResult:
+    """Joint angles, moments, powers and reactions of a lab trial, the way a gait lab gets them.
+
+    1. Inverse kinematics (:func:`inverse_kinematics`) of ``markers`` fitted as ``names``.
+    2. The coordinates low-passed by the zero-lag Butterworth (:func:`lowpass`, ``order``) at
+       ``cutoff_hz`` (Hz), or, with ``cutoff_hz="residual"``, at the cut-off Winter's residual
+       analysis (:func:`residual_cutoff`) gives for the fitted markers' coordinates; then
+       differentiated twice by central differences (numpy.gradient, second order, the ends
+       one-sided).
+    3. The plates' reactions (``reactions``: :class:`GroundReaction` items, default the C3D's
+       ``markers.ground_reactions``) filtered at the same cut-off (the same filter on the
+       forces as on the kinematics avoids the spurious joint-moment peaks of mismatched
+       filtering: Kristianslund et al. 2012, J Biomech 45:666) and sampled at the marker frames.
+    4. Each stance (a run of loaded frames of a plate) assigned to the foot whose points are
+       nearest to the centre of pressure over the stance (``feet``: {body: [points]}, default
+       every body named like a foot, with all its points); a stance with no foot within
+       ``max_distance`` m is an error, not a guess.
+    5. ``cm.inverse_dynamics`` and ``cm.joint_reactions`` with the plates' wrenches on the feet.
+
+    Bad input is named: no force plate (a C3D without one, or an empty ``reactions``), markers
+    the model does not name, gaps in the fitted markers (listed; filled by a cubic spline only
+    when ``fill_gaps`` gives the longest gap to fill, s), a plate record that does not cover the
+    trial. No output holds a NaN.
+    """
+    plates = markers.ground_reactions if reactions is None else list(reactions)
+    if not plates:
+        raise ValueError("lab_inverse_dynamics: the trial has no force plates (FORCE_PLATFORM:USED is 0, or "
+                         "reactions is empty): joint moments need the ground reactions; pass reactions= (e.g. "
+                         "read_grf_mot(...)) or use inverse_kinematics for the angles alone")
+    if any(not isinstance(g, GroundReaction) for g in plates):
+        raise ValueError("lab_inverse_dynamics: reactions must be GroundReaction items (c3d_ground_reactions, "
+                         "read_grf_mot)")
+    pairs = _pairs(cm, markers, names)
+    labels = [m for m, _ in pairs]
+    sub = replace(markers, names=tuple(labels), positions=markers.positions[:, [markers.names.index(m) for m in labels]],
+                  ground_reactions=[])
+    if fill_gaps is not None:
+        sub = sub.fill_gaps(fill_gaps)
+    gaps = sub.gaps()
+    if gaps:
+        text = "; ".join(f"{g.marker} frames {g.start}..{g.stop - 1} ({g.t_start:g}..{g.t_end:g} s)" for g in gaps[:8])
+        more = f" and {len(gaps) - 8} more" if len(gaps) > 8 else ""
+        raise ValueError(f"lab_inverse_dynamics: the fitted markers have gaps: {text}{more}; pass fill_gaps=<longest "
+                         f"gap to interpolate, s> (interior gaps only) or trim the trial")
+    t = sub.times
+    if isinstance(cutoff_hz, str):
+        if cutoff_hz != "residual":
+            raise ValueError(f"lab_inverse_dynamics: cutoff_hz must be a frequency in Hz or \"residual\", got {cutoff_hz!r}")
+        fc = float(residual_cutoff(t, sub.positions.reshape(len(t), -1), order=order).cutoff_hz)
+    else:
+        fc = float(cutoff_hz)
+    ik = inverse_kinematics(cm, sub, weights=weights, q0=q0, names=dict(pairs))
+    if not ik.converged.all():
+        bad = np.flatnonzero(~ik.converged)
+        raise ValueError(f"lab_inverse_dynamics: inverse kinematics did not converge in frames {bad[:10].tolist()}")
+    q = lowpass(t, ik.q, fc, order)
+    v = np.gradient(q, t, axis=0, edge_order=2)
+    a = np.gradient(v, t, axis=0, edge_order=2)
+    feet = _feet(cm, feet)
+    nb = len(cm.body_names)
+    fext = np.zeros((len(t), nb, 6))
+    contacts = []
+    for g in plates:
+        r = g.at(t, cutoff_hz=fc, order=order)
+        for s0, s1 in r.stance():
+            fr = np.arange(s0, s1 + 1)
+            dist = {}
+            for b, pts in feet.items():
+                P = cm.point_positions(q[fr], pts)                 # (n, npt, 3)
+                dist[b] = float(np.mean(np.min(np.linalg.norm(P - r.cop[fr, None, :], axis=2), axis=1)))
+            b = min(dist, key=dist.get)
+            if dist[b] > max_distance:
+                raise ValueError(f"lab_inverse_dynamics: {g.name} is loaded over {t[s0]:g}..{t[s1]:g} s but no foot "
+                                 f"is within {max_distance} m of its centre of pressure (nearest {b}: {dist[b]:.3f} m); "
+                                 f"check the plate's axes (rotation) or pass feet=")
+            contacts.append(Contact(g.name, b, int(s0), int(s1), float(t[s0]), float(t[s1]), dist[b]))
+            fext[fr, cm.body_names.index(b)] += _body_wrench(cm, q[fr], b, r.force[fr], r.cop[fr], r.moment[fr])
+    tau = cm.inverse_dynamics(q, v, a, fext)
+    wrench = cm.joint_reactions(q, v, a, fext)
+    out = LabResult(t.copy(), q, v, a, tau, tau * v, wrench, fext, tuple(cm.coordinate_names),
+                    tuple(cm.model.joint_names), tuple(cm.body_names), contacts, fc, ik,
+                    float(np.sum(cm.model.body_mass)))
+    for k in ("q", "v", "a", "tau", "power", "joint_wrench"):
+        if not np.all(np.isfinite(getattr(out, k))):
+            raise FloatingPointError(f"lab_inverse_dynamics: {k} has non-finite values")  # pragma: no cover
+    return out
