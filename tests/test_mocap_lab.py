@@ -174,3 +174,261 @@ def test_grf_mot_read_mapped_and_resampled(tmp_path):
         _write_mot(tmp_path / "x.mot", t, {"hip": 0 * t})
         read_grf_mot(tmp_path / "x.mot")
     assert isinstance(read_grf_mot(read_sto(tmp_path / "g.mot"))[0], GroundReaction)
+
+
+# -- the lower body, scaling and the whole pipeline ---------------------------------------------
+from hbe_sym import derive  # noqa: E402
+from hbe_sym.body.lower_body import lower_body  # noqa: E402
+from hbe_sym.body.subject import Subject  # noqa: E402
+from hbe_sym.io.mocap import (LEG_SCALE_PARAMETERS, MarkerData, _body_wrench, lab_inverse_dynamics,  # noqa: E402
+                              register_markers, scale_to_static)
+
+#: the landmarks a lower-limb static trial has, as marker -> model point
+LANDMARKS = {f"{S}{m}": f"landmark.{s}.{p}" for S, s in (("L", "l"), ("R", "r")) for m, p in (
+    ("ASI", "asis"), ("PSI", "psis"), ("KNE", "knee_lateral"), ("KNM", "knee_medial"), ("ANK", "ankle_lateral"),
+    ("ANM", "ankle_medial"), ("HEE", "heel"), ("TOE", "toe"))}
+LANDMARKS.update({"LTIP": "contact.l.toe_tip", "RTIP": "contact.r.toe_tip"})
+
+
+@pytest.fixture(scope="module")
+def legs(small_cache):
+    import hbe_sym
+
+    return hbe_sym.build(lower_body(Subject()), cache=small_cache)
+
+
+def test_lower_body_is_the_locked_full_body():
+    """Lumping the trunk, head and arms into the pelvis and the toes into the feet is exact for
+    a rigid upper body: the same generalized forces as the full 45-body tree with every other
+    coordinate locked (numpy RNEA of both, random state), and the same mass."""
+    s = Subject(height=1.82, mass=71.0, sex="female")
+    lb = lower_body(s)
+    full = s.model().locked(keep=lb.coordinate_names)
+    assert full.coordinate_names == lb.coordinate_names and lb.nbody == 7
+    assert np.isclose(sum(lb.body_mass), 71.0)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q, v, a = (rng.uniform(-0.6, 0.6, lb.nq) for _ in range(3))
+        t_full, t_lb = np.array(derive.rnea(full, q, v, a)), np.array(derive.rnea(lb, q, v, a))
+        assert np.abs(t_full - t_lb).max() < 1e-9 * np.abs(t_full).max()
+    # every landmark of the subject is on the lumped model, at the same world place at q = 0
+    zero = np.zeros(lb.nq)
+    for n in ("landmark.c7", "landmark.r.heel", "contact.l.toe_tip", "landmark.l.knee_lateral"):
+        i, j = lb.site_names.index(n), full.site_names.index(n)
+        fk_lb = derive.forward_kinematics(lb, zero)[lb.site_body[i]]
+        fk_full = derive.forward_kinematics(full, zero)[full.site_body[j]]
+        p_lb = np.asarray(fk_lb[1], float) + np.asarray(fk_lb[0], float) @ lb.site_pos[i]
+        p_full = np.asarray(fk_full[1], float) + np.asarray(fk_full[0], float) @ full.site_pos[j]
+        assert np.allclose(p_lb, p_full, atol=1e-12)
+
+
+def test_plate_wrench_on_a_body_is_external_wrenches(legs):
+    """The pipeline's own conversion of a world force at a centre of pressure with a free moment
+    to the foot's body wrench equals CompiledModel.external_wrenches of the same ExternalForce."""
+    from hbe_sym.api import ExternalForce
+
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-0.4, 0.4, (5, legs.nq))
+    F, c, T = rng.normal(0, 300, (5, 3)), rng.normal(0, 0.3, (5, 3)), rng.normal(0, 5, (5, 3))
+    mine = _body_wrench(legs, q, "foot_r", F, c, T)
+    ref = legs.external_wrenches(q, [ExternalForce("foot_r", F, c, T)])[:, legs.body_names.index("foot_r")]
+    assert np.abs(ref).max() > 10 and np.allclose(mine, ref, rtol=1e-12, atol=1e-9)
+
+
+def test_scaling_recovers_a_subject_of_other_proportions(legs):
+    """Markers on the landmarks of a subject with other leg, foot and pelvis proportions (in a
+    non-neutral static pose, 1 mm noise): the fit from the default subject gets its lengths back
+    to 2 mm and the pose to 0.01 rad; without noise, exactly."""
+    true = Subject().with_overrides({"segment.thigh_l.length": 0.46, "segment.thigh_r.length": 0.455,
+                                     "segment.shank_l.length": 0.40, "segment.shank_r.length": 0.405,
+                                     "segment.foot_l.length": 0.27, "segment.foot_r.length": 0.268,
+                                     "segment.pelvis.inter_asis_width": 0.25, "segment.pelvis.depth": 0.17})
+    cmt = legs.with_subject(lower_body(true))
+    rng = np.random.default_rng(0)
+    qs = np.zeros(legs.nq)
+    qs[:6] = [0.3, -0.2, 0.01, 0.02, -0.03, 0.1]
+    qs[6:] = rng.uniform(-0.08, 0.08, legs.nq - 6)
+    X = cmt.point_positions(qs, list(LANDMARKS.values()))
+    for noise, tol_len, tol_q in ((0.0, 1e-9, 1e-9), (1e-3, 2e-3, 1e-2)):
+        T = 20
+        static = MarkerData(np.arange(T) / 100, list(LANDMARKS), X + rng.normal(0, noise, (T,) + X.shape), 100.0)
+        r = scale_to_static(legs, Subject(), static, LANDMARKS, model_of=lower_body)
+        err = {k: abs(v - true.parameters.value(k)) for k, v in r.parameters.items()}
+        start = {k: abs(Subject().parameters.value(k) - true.parameters.value(k)) for k in LEG_SCALE_PARAMETERS}
+        assert min(start.values()) > 0.005, start        # the fit has something to do
+        assert max(err.values()) < tol_len, err
+        assert np.abs(r.q - qs).max() < tol_q
+        assert r.rms < 3 * noise + 1e-9
+        # the rest of the subject follows: the hip height from the fitted legs
+        assert abs(r.subject.parameters.value("geometry.hip_height")
+                   - true.parameters.value("geometry.hip_height")) < 2 * tol_len + 1e-12
+    with pytest.raises(ValueError, match="model_of"):
+        scale_to_static(legs, Subject(), static, LANDMARKS)
+    with pytest.raises(ValueError, match="no parameters"):
+        scale_to_static(legs, Subject(), static, LANDMARKS, parameters=["segment.thigh_l.lenght"], model_of=lower_body)
+
+
+def _synthetic_walk(cm, rate=100.0, arate=1000.0, duration=1.2):
+    """A slow single-support sway on the right foot: known q(t) (smooth, closed form), the
+    markers on the model's landmarks, and the one ground reaction on the right foot that makes
+    the root's residual zero (solved from the model's own inverse dynamics), at the analog rate."""
+    def motion(t):
+        t = np.asarray(t, float)[:, None]
+        w = 2 * np.pi * 0.8
+        q = np.zeros((len(t), cm.nq))
+        d = np.zeros_like(q)
+        dd = np.zeros_like(q)
+        idx = {c: k for k, c in enumerate(cm.coordinate_names)}
+        spec = {"pelvis_tx": (0.10, 0.05, 0.0), "pelvis_tz": (0.0, 0.02, 0.3), "pelvis_ry": (0.0, 0.05, 0.7),
+                "pelvis_rx": (0.0, 0.03, 0.2), "hip_r_ry": (-0.1, 0.15, 0.0), "knee_r_ry": (0.25, 0.12, 0.4),
+                "ankle_r_ry": (-0.05, 0.1, 0.9), "hip_l_ry": (-0.6, 0.2, 0.5), "knee_l_ry": (0.9, 0.2, 1.0),
+                "hip_l_rx": (0.1, 0.0, 0.0), "hip_r_rz": (0.0, 0.05, 0.1)}
+        for c, (m, amp, ph) in spec.items():
+            k = idx[c]
+            q[:, k:k + 1] = m + amp * np.sin(w * t + ph)
+            d[:, k:k + 1] = amp * w * np.cos(w * t + ph)
+            dd[:, k:k + 1] = -amp * w * w * np.sin(w * t + ph)
+        return q, d, dd
+
+    ta = np.arange(int(duration * arate) + 1) / arate
+    q, v, a = motion(ta)
+    tau0 = cm.inverse_dynamics(q, v, a)
+    # the root's residual as a linear map of a world wrench (F, M about the world origin) on the foot
+    G = np.empty((len(ta), 6, 6))
+    for i in range(6):
+        e = np.zeros((len(ta), 6))
+        e[:, i] = 1.0
+        f = np.zeros((len(ta), cm.nbody, 6))
+        f[:, cm.body_names.index("foot_r")] = _body_wrench(cm, q, "foot_r", e[:, :3], np.zeros((len(ta), 3)), e[:, 3:])
+        G[:, :, i] = tau0[:, :6] - cm.inverse_dynamics(q, v, a, f)[:, :6]
+    w = np.linalg.solve(G, tau0[:, :6, None])[..., 0]       # F, M about the origin
+    F, M = w[:, :3], w[:, 3:]
+    cop = np.column_stack([-M[:, 1] / F[:, 2], M[:, 0] / F[:, 2], np.zeros(len(ta))])
+    Tz = M[:, 2] - (cop[:, 0] * F[:, 1] - cop[:, 1] * F[:, 0])
+    tm = np.arange(int(duration * rate) + 1) / rate
+    qm, vm, am = motion(tm)
+    X = cm.point_positions(qm, list(LANDMARKS.values()))
+    return dict(ta=ta, F=F, cop=cop, Tz=Tz, tm=tm, q=qm, v=vm, a=am, X=X)
+
+
+def test_lab_pipeline_recovers_known_moments(legs, tmp_path):
+    """The whole pipeline on a synthetic trial written as one C3D (markers in mm, a TYPE 2 plate
+    of z-down axes at 1 kHz carrying the one ground reaction the motion needs): the plate is
+    assigned to the right foot, the root's residual loads vanish and the joint moments, powers
+    and reactions are the model's own for the true motion, to 1 % of each one's range, away
+    from the filter's ends; the DataFrame and the .sto hold them."""
+    s = _synthetic_walk(legs)
+    assert s["F"][:, 2].min() > 500                        # the foot carries the body throughout
+    n = len(s["ta"])
+    o_sensor = np.array([0.3, -0.1, 0.0]) - P_AMTI @ np.array([0.0, 0.0, -0.04])
+    Fl = -s["F"]                                           # the load on the plate
+    Ml = np.cross(s["cop"] - o_sensor, Fl) - np.outer(s["Tz"], [0.0, 0.0, 1.0])
+    S = np.hstack([Fl @ P_AMTI, Ml @ P_AMTI * 1e3])
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100]
+    c["parameters"]["POINT"]["LABELS"]["value"] = tuple(LANDMARKS)
+    pts = np.ones((4, len(LANDMARKS), len(s["tm"]) - 1))
+    pts[:3] = np.transpose(s["X"][:-1], (2, 1, 0)) * 1e3
+    c["data"]["points"] = pts
+    c.add_parameter("POINT", "UNITS", "mm")
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [1000]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+    c["parameters"]["ANALOG"]["UNITS"]["value"] = ("N", "N", "N", "Nmm", "Nmm", "Nmm")
+    c["data"]["analogs"] = S[:10 * (len(s["tm"]) - 1)].T[None]
+    fp = c["parameters"]["FORCE_PLATFORM"]
+    fp["USED"]["value"], fp["TYPE"]["value"] = np.array([1]), np.array([2])
+    half = np.array([[0.25, 0.2, 0.0], [-0.25, 0.2, 0.0], [-0.25, -0.2, 0.0], [0.25, -0.2, 0.0]])
+    fp["CORNERS"]["value"] = ((np.array([0.3, -0.1, 0.0]) + half @ P_AMTI.T) * 1e3).T.reshape(3, 4, 1)
+    fp["ORIGIN"]["value"] = np.array([[0.0], [0.0], [-40.0]])
+    fp["CHANNEL"]["value"] = np.arange(1, 7).reshape(6, 1)
+    c.write(str(tmp_path / "walk.c3d"))
+    d = read_c3d(tmp_path / "walk.c3d")
+    assert n > 1000 and len(d.ground_reactions) == 1
+    res = lab_inverse_dynamics(legs, d, names=LANDMARKS, cutoff_hz=8.0)
+    assert [(k.plate, k.body) for k in res.contacts] == [("plate1", "foot_r")]
+    # the reference: the model's inverse dynamics of the true motion with the true reaction
+    tm = res.t
+    qt, vt, at = (s[k][:len(tm)] for k in ("q", "v", "a"))
+    g = d.ground_reactions[0].at(tm)
+    f = np.zeros((len(tm), legs.nbody, 6))
+    f[:, legs.body_names.index("foot_r")] = _body_wrench(legs, qt, "foot_r", g.force, g.cop, g.moment)
+    tau_ref = legs.inverse_dynamics(qt, vt, at, f)
+    wr_ref = legs.joint_reactions(qt, vt, at, f)
+    mid = slice(15, len(tm) - 15)
+    assert np.abs(res.q[mid] - qt[mid]).max() < 2e-3
+    for k, cname in enumerate(legs.coordinate_names[6:], start=6):
+        rng_ = np.ptp(tau_ref[mid, k])
+        if cname.startswith(("hip_r", "knee_r", "ankle_r")):
+            assert rng_ > 5.0, cname                      # the moment has something to recover
+        assert np.abs(res.tau[mid, k] - tau_ref[mid, k]).max() < 0.01 * rng_ + 0.05, cname
+        pw = tau_ref[mid, k] * vt[mid, k]
+        assert np.abs(res.power[mid, k] - pw).max() < 0.02 * np.ptp(pw) + 0.05, cname
+    # the root's residual: the reaction explains the motion (N, N m, against the body weight)
+    assert np.abs(res.tau[mid, :6]).max() < 0.01 * 9.81 * res.mass
+    knee = legs.model.joint_names.index("knee_r")
+    assert np.abs(res.joint_wrench[mid, knee] - wr_ref[mid, knee]).max() < 0.01 * np.ptp(wr_ref[mid, knee, 2]) + 0.5
+    df = res.dataframe(degrees=True)
+    kr, hr = legs.coordinate_names.index("knee_r_ry"), legs.coordinate_names.index("hip_r_ry")
+    assert np.allclose(df["knee_r_ry_moment"].to_numpy(), res.tau[:, kr])
+    assert np.allclose(df["knee_r_ry"].to_numpy(), np.degrees(res.q[:, kr]))
+    assert np.allclose(df["knee_r_fz"].to_numpy(), res.joint_wrench[:, knee, 2])
+    assert np.isfinite(df.to_numpy()).all()
+    path = res.to_sto(tmp_path / "id.sto")
+    back = read_sto(path)
+    assert np.allclose(back.column("knee_r_ry_moment"), res.tau[:, kr])
+    assert np.allclose(read_sto(res.to_sto(tmp_path / "p.sto", what="powers")).column("hip_r_ry_power"),
+                       res.power[:, hr])
+
+
+def test_lab_pipeline_bad_input_named(legs, tmp_path):
+    s = _synthetic_walk(legs, duration=0.3)
+    d = MarkerData(s["tm"], list(LANDMARKS), s["X"], 100.0)
+    with pytest.raises(ValueError, match="no force plates"):
+        lab_inverse_dynamics(legs, d, names=LANDMARKS)
+    g = GroundReaction("p", s["ta"], s["F"], s["cop"], np.outer(s["Tz"], [0, 0, 1.0]), np.ones(len(s["ta"]), bool))
+    with pytest.raises(ValueError, match="names no point"):
+        lab_inverse_dynamics(legs, d, reactions=[g], names={**LANDMARKS, "RKNE": "landmark.r.kneee"})
+    X = s["X"].copy()
+    X[10:13, 2] = np.nan
+    dg = MarkerData(s["tm"], list(LANDMARKS), X, 100.0)
+    with pytest.raises(ValueError, match=r"gaps: LKNE frames 10\.\.12"):
+        lab_inverse_dynamics(legs, dg, reactions=[g], names=LANDMARKS)
+    # filled only when asked, and then no NaN anywhere
+    r = lab_inverse_dynamics(legs, dg, reactions=[g], names=LANDMARKS, fill_gaps=0.05)
+    assert np.isfinite(r.tau).all() and np.isfinite(r.joint_wrench).all()
+    far = GroundReaction("p", s["ta"], s["F"], s["cop"] + [3.0, 0, 0], np.zeros((len(s["ta"]), 3)),
+                         np.ones(len(s["ta"]), bool))
+    with pytest.raises(ValueError, match="no foot is within"):
+        lab_inverse_dynamics(legs, d, reactions=[far], names=LANDMARKS)
+    short = GroundReaction("p", s["ta"][:100], s["F"][:100], s["cop"][:100], np.zeros((100, 3)), np.ones(100, bool))
+    with pytest.raises(ValueError, match="outside"):
+        lab_inverse_dynamics(legs, d, reactions=[short], names=LANDMARKS)
+    with pytest.raises(ValueError, match="cutoff_hz"):
+        lab_inverse_dynamics(legs, d, reactions=[g], names=LANDMARKS, cutoff_hz="winter")
+
+
+def test_register_markers_puts_cluster_markers_back(legs):
+    """Cluster markers placed on bodies at a static pose are registered to their body-frame
+    places; IK of a trial with them (and the landmarks' mean) recovers the pose."""
+    rng = np.random.default_rng(5)
+    qs = rng.uniform(-0.2, 0.2, legs.nq)
+    local = {"RTH1": ("thigh_r", (0.05, 0.06, -0.2)), "RTH2": ("thigh_r", (0.0, 0.08, -0.3)),
+             "RSH1": ("shank_r", (0.04, 0.05, -0.15))}
+    X = np.array([legs.body_pose(qs, b)[:3, :3] @ np.array(x) + legs.body_pose(qs, b)[:3, 3] for b, x in local.values()])
+    static = MarkerData([0.0, 0.01], list(local), np.stack([X, X]), 100.0)
+    reg = register_markers(legs, qs, static, {m: b for m, (b, _) in local.items()})
+    for m, (b, x) in local.items():
+        assert reg[m][0] == b and np.allclose(reg[m][1], x, atol=1e-12)
+    with pytest.raises(ValueError, match="no body"):
+        register_markers(legs, qs, static, {"RTH1": "femur_r"})
+    from hbe_sym.io.mocap import inverse_kinematics
+
+    names = {**LANDMARKS, **reg, "SACR": ("landmark.l.psis", "landmark.r.psis")}
+    q = rng.uniform(-0.3, 0.3, legs.nq)
+    pts = legs.point_positions(q, list(LANDMARKS.values()))
+    extra = [legs.body_pose(q, b)[:3, :3] @ x + legs.body_pose(q, b)[:3, 3] for b, x in reg.values()]
+    sacr = legs.point_positions(q, ["landmark.l.psis", "landmark.r.psis"]).mean(axis=0)
+    allx = np.vstack([pts, extra, sacr])
+    trial = MarkerData([0.0], list(names), allx[None], 100.0)
+    ik = inverse_kinematics(legs, trial, names=names, q0=q + 0.05)
+    assert np.abs(ik.q[0] - q).max() < 1e-8 and ik.residuals.max() < 1e-9
