@@ -1262,6 +1262,12 @@ def lab_inverse_dynamics(cm, markers: MarkerData, reactions=None, names=None, we
         raise ValueError(f"lab_inverse_dynamics: the fitted markers have gaps: {text}{more}; pass fill_gaps=<longest "
                          f"gap to interpolate, s> (interior gaps only) or trim the trial")
     t = sub.times
+    if len(t) > 1 and sub.rate > 0:
+        # a writer's rounded times (OpenSim's TRC: 3 decimals at 60 Hz) are the frame clock's
+        tu = t[0] + np.arange(len(t)) / sub.rate
+        if np.abs(t - tu).max() < 0.5 / sub.rate:
+            t = tu
+            sub = replace(sub, times=tu)
     if isinstance(cutoff_hz, str):
         if cutoff_hz != "residual":
             raise ValueError(f"lab_inverse_dynamics: cutoff_hz must be a frequency in Hz or \"residual\", got {cutoff_hz!r}")
