@@ -9,6 +9,8 @@
     hbe population SCENARIO --subjects TABLE.csv --out RESULTS.csv [--workers N | --serial] [--OPTION VALUE ...]
     hbe report DIR
     hbe export-result (DIR | result.npz) --format csv|sto|mot [--what Q ...] [--out DIR] [--subject FILE] [--overwrite]
+    hbe mocap TRIAL.c3d|.trc --static STATIC.c3d|.trc [--grf GRF.mot] [--markers MAP.toml] [--height H --mass M
+              --sex S] [--cutoff HZ|residual] [--rotation y_up|z_up] --out DIR [--overwrite]
 """
 
 from __future__ import annotations
@@ -488,6 +490,67 @@ def cmd_export_result(args) -> int:
     return 0
 
 
+def cmd_mocap(args) -> int:
+    """``hbe mocap``: a lab trial's joint angles, moments, powers and reactions (issue 13 §2)."""
+    import hbe_sym
+    from .body.lower_body import lower_body
+    from .body.subject import Subject
+    from .io import mocap
+
+    def read(path, what):
+        p = Path(path)
+        if not p.is_file():
+            raise ValueError(f"{what} {p}: no such file")
+        kw = {} if args.rotation is None else {"rotation": args.rotation}
+        if p.suffix.lower() == ".c3d":
+            return mocap.read_c3d(p, **kw)
+        if p.suffix.lower() == ".trc":
+            return mocap.read_trc(p, **kw)
+        raise ValueError(f"{what} {p}: expected a .c3d or .trc file")
+
+    out = Path(args.out)
+    names = {"angles": "angles.mot", "moments": "inverse_dynamics.sto", "powers": "powers.sto",
+             "reactions": "joint_reactions.sto", "table": "lab.csv"}
+    taken = [str(out / f) for f in names.values() if (out / f).exists()]
+    if taken and not args.overwrite:
+        print(f"hbe mocap: {', '.join(taken)} exist(s); pass --overwrite or choose another --out", file=sys.stderr)
+        return 2
+    try:
+        trial, static = read(args.trial, "trial"), read(args.static, "static trial")
+        reactions = mocap.read_grf_mot(args.grf) if args.grf else None
+        mm = mocap.read_marker_map(args.markers) if args.markers else \
+            mocap.MarkerMap(mocap.PIG_LOWER_LANDMARKS, mocap.PIG_LOWER_BODIES)
+        kw = {k: getattr(args, k) for k in ("height", "mass", "sex") if getattr(args, k) is not None}
+        subject = Subject(**kw)
+        cutoff = args.cutoff if args.cutoff == "residual" else float(args.cutoff)
+        cm = hbe_sym.build(lower_body(subject))
+        sc, res = mocap.process_trial(cm, subject, static, trial, mm, reactions=reactions, cutoff_hz=cutoff,
+                                      model_of=lower_body)
+    except ValueError as e:
+        print(f"hbe mocap: {e}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    ow = args.overwrite
+    res.to_sto(out / names["angles"], "coordinates", overwrite=ow)
+    res.to_sto(out / names["moments"], "generalized_forces", overwrite=ow)
+    res.to_sto(out / names["powers"], "powers", overwrite=ow)
+    res.to_sto(out / names["reactions"], "joint_wrenches", overwrite=ow)
+    res.dataframe().to_csv(out / names["table"])
+    print(f"scaled to {args.static}: {len(sc.markers)} landmarks, RMS {1000 * sc.rms:.1f} mm; "
+          + ", ".join(f"{k.split('.', 1)[1]} {v:.3f} m" for k, v in sc.parameters.items()))
+    print(f"IK: {len(res.ik.markers)} markers, RMS {1000 * np.mean(res.ik.rms):.1f} mm (worst frame "
+          f"{1000 * res.ik.rms.max():.1f} mm); filtered at {res.cutoff_hz:.2f} Hz")
+    for c in res.contacts:
+        print(f"  {c.plate} on {c.body} {c.t_start:.3f}..{c.t_end:.3f} s (centre of pressure {1000 * c.distance:.0f} mm "
+              f"from its nearest point)")
+    root = np.abs(res.tau[:, :6]).max(axis=0)
+    print(f"root residual loads (max): forces {np.round(root[:3], 1).tolist()} N, moments "
+          f"{np.round(root[3:], 1).tolist()} N m")
+    for f in names.values():
+        print(f"wrote {out / f}")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="hbe", description="HBE-Sym: human biodynamics model compiler")
@@ -557,6 +620,28 @@ def main(argv=None) -> int:
     x.add_argument("--subject", help="the run's subject .toml, for the generalized forces (default: the default subject)")
     x.add_argument("--overwrite", action="store_true", help="replace files of an earlier export")
     x.set_defaults(func=cmd_export_result)
+    mc = sub.add_parser("mocap", help="a lab trial's joint angles, moments, powers and reactions from its markers "
+                                      "and force plates (C3D or TRC + OpenSim GRF .mot)",
+                        description="Scale the subject's lower body to a static trial, register the trial's markers "
+                                    "on it, fit them by inverse kinematics, filter (zero-lag Butterworth), "
+                                    "differentiate and run the inverse dynamics with the force plates on the feet "
+                                    "they are under. Writes angles.mot, inverse_dynamics.sto, powers.sto, "
+                                    "joint_reactions.sto and lab.csv into --out.")
+    mc.add_argument("trial", help="the trial's markers (.c3d with its force plates, or .trc with --grf)")
+    mc.add_argument("--static", required=True, help="the static trial (.c3d or .trc)")
+    mc.add_argument("--grf", help="an OpenSim ground-reaction .mot (default: the C3D's force plates)")
+    mc.add_argument("--markers", help="a marker map .toml ([landmarks], [bodies], [weights]; default: Plug-in Gait's "
+                                      "lower-body markers)")
+    mc.add_argument("--height", type=float, help="subject height, m")
+    mc.add_argument("--mass", type=float, help="subject mass, kg")
+    mc.add_argument("--sex", choices=("male", "female"))
+    mc.add_argument("--cutoff", default="6", help="the filter's cut-off, Hz, or 'residual' (Winter's residual "
+                                                 "analysis); default 6")
+    mc.add_argument("--rotation", choices=("y_up", "z_up"), default=None,
+                    help="the lab's axes (default: y_up for TRC, z_up for C3D)")
+    mc.add_argument("--out", required=True, help="the folder for the files")
+    mc.add_argument("--overwrite", action="store_true", help="replace files of an earlier run")
+    mc.set_defaults(func=cmd_mocap)
     args = ap.parse_args(argv)
     return args.func(args)
 

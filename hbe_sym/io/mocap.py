@@ -1309,3 +1309,101 @@ def lab_inverse_dynamics(cm, markers: MarkerData, reactions=None, names=None, we
         if not np.all(np.isfinite(getattr(out, k))):
             raise FloatingPointError(f"lab_inverse_dynamics: {k} has non-finite values")  # pragma: no cover
     return out
+
+
+# -- marker maps --------------------------------------------------------------------------------
+#: Plug-in Gait's lower-body markers on the subject's landmarks (for scaling to a static trial)
+PIG_LOWER_LANDMARKS = {f"{S}{m}": f"landmark.{s}.{p}" for S, s in (("L", "l"), ("R", "r")) for m, p in (
+    ("ASI", "asis"), ("PSI", "psis"), ("KNE", "knee_lateral"), ("ANK", "ankle_lateral"), ("HEE", "heel"),
+    ("TOE", "toe"))}
+PIG_LOWER_LANDMARKS["SACR"] = ("landmark.l.psis", "landmark.r.psis")
+#: Plug-in Gait's lower-body markers and the bodies they ride on (registered on a static trial)
+PIG_LOWER_BODIES = {f"{S}{m}": f"{b}_{s}" if b != "pelvis" else "pelvis" for S, s in (("L", "l"), ("R", "r"))
+                    for m, b in (("ASI", "pelvis"), ("PSI", "pelvis"), ("THI", "thigh"), ("KNE", "thigh"),
+                                 ("TIB", "shank"), ("ANK", "shank"), ("HEE", "foot"), ("TOE", "foot"))}
+PIG_LOWER_BODIES["SACR"] = "pelvis"
+
+
+@dataclass
+class MarkerMap:
+    """Which markers mean what: ``landmarks`` {static-trial marker: model point, or a tuple of
+    points (their mean)} for scaling, ``bodies`` {trial marker: body} for registration and IK,
+    ``weights`` {marker: w} for both fits."""
+    landmarks: dict
+    bodies: dict
+    weights: dict = field(default_factory=dict)
+
+
+def read_marker_map(path) -> MarkerMap:
+    """A marker map from a TOML file::
+
+        [landmarks]                       # static-trial markers -> model points
+        "R.ASIS" = "landmark.r.asis"
+        "V.Sacral" = ["landmark.l.psis", "landmark.r.psis"]     # their mean
+        [bodies]                          # trial markers -> the bodies they ride on
+        "R.Thigh.Upper" = "thigh_r"
+        [weights]                         # optional, default 1
+        "R.ASIS" = 3
+
+    Unknown tables and values of the wrong type are errors naming them."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover
+        import tomli as tomllib
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ValueError(f"read_marker_map: cannot read {path}: {e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"read_marker_map: {path}: malformed TOML: {e}") from None
+    extra = set(doc) - {"landmarks", "bodies", "weights"}
+    if extra:
+        raise ValueError(f"read_marker_map: {path}: unknown tables {sorted(extra)}; expected landmarks, bodies, weights")
+    for k in ("landmarks", "bodies"):
+        if not isinstance(doc.get(k), dict) or not doc[k]:
+            raise ValueError(f"read_marker_map: {path}: [{k}] is missing or empty")
+    lm = {}
+    for m, p in doc["landmarks"].items():
+        if isinstance(p, str):
+            lm[m] = p
+        elif isinstance(p, list) and p and all(isinstance(x, str) for x in p):
+            lm[m] = tuple(p)
+        else:
+            raise ValueError(f"read_marker_map: {path}: landmark {m!r} must be a point name or a list of them, got {p!r}")
+    bad = {m: b for m, b in doc["bodies"].items() if not isinstance(b, str)}
+    if bad:
+        raise ValueError(f"read_marker_map: {path}: [bodies] values must be body names, got {bad}")
+    w = doc.get("weights", {})
+    badw = {m: v for m, v in w.items() if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0}
+    if badw:
+        raise ValueError(f"read_marker_map: {path}: [weights] must be numbers >= 0, got {badw}")
+    return MarkerMap(lm, dict(doc["bodies"]), {m: float(v) for m, v in w.items()})
+
+
+def process_trial(cm, subject, static: MarkerData, trial: MarkerData, marker_map: MarkerMap, reactions=None,
+                  cutoff_hz=6.0, model_of=None, parameters=LEG_SCALE_PARAMETERS, **kw) -> tuple:
+    """The lab's whole pipeline on one trial: :func:`scale_to_static` of ``subject`` on the
+    static trial's landmarks (the static pose started with the root's translation at the
+    landmarks' centroid), :func:`register_markers` of the trial's markers on the scaled model at
+    the static pose, then :func:`lab_inverse_dynamics` of the trial (``reactions`` and ``kw``
+    passed on). Returns ``(ScaleResult, LabResult)``."""
+    lm = {m: p for m, p in marker_map.landmarks.items() if m in static.names}
+    if not lm:
+        raise ValueError(f"process_trial: the static trial has none of the map's landmarks {sorted(marker_map.landmarks)}")
+    w = marker_map.weights
+    q0 = np.zeros(int(cm.nq))
+    trans = [k for k, c in enumerate(cm.coordinate_names[:3]) if c.endswith(("_tx", "_ty", "_tz"))]
+    if len(trans) == 3:
+        X = _static_mean(static, list(lm), "process_trial")
+        P = _PointSet(cm, list(lm.values()), "process_trial").positions(q0)
+        q0[:3] = X.mean(axis=0) - P.mean(axis=0)
+    sc = scale_to_static(cm, subject, static, lm, parameters=parameters, model_of=model_of,
+                         weights={m: v for m, v in w.items() if m in lm}, q0=q0)
+    on = {m: b for m, b in marker_map.bodies.items() if m in static.names and m in trial.names}
+    if not on:
+        raise ValueError("process_trial: no marker of the map's [bodies] is in both the static trial and the trial")
+    reg = register_markers(sc.cm, sc.q, static, on)
+    res = lab_inverse_dynamics(sc.cm, trial, reactions=reactions, names=reg, cutoff_hz=cutoff_hz,
+                               weights={m: v for m, v in w.items() if m in reg}, q0=sc.q, **kw)
+    return sc, res
