@@ -492,7 +492,7 @@ def test_opensim_gait_trial_against_its_published_results(legs, small_cache, tmp
     grf = {g.name: g.at(ang.times) for g in read_grf_mot(GAIT / "subject01_walk_grf.mot")}
     stance = {"r": grf["plate"].loaded, "l": grf["1"].loaded}
     print("\nOpenSim gait10dof subject01_walk vs hbe mocap (HBE-Sym lower body, scaled; 6 Hz), "
-          f"RMS difference as % of the reference's range")
+          "RMS difference as % of the reference's range")
     rows = []
     for s in "rl":
         for ours, theirs in ((f"hip_{s}_ry", f"hip_flexion_{s}"), (f"knee_{s}_ry", f"knee_angle_{s}"),
@@ -517,3 +517,45 @@ def test_opensim_gait_trial_against_its_published_results(legs, small_cache, tmp
         assert rms_m < 25 and corr > 0.85, name
     # the ankle moment is nearly all the ground reaction's: it agrees best
     assert max(r[3] for r in rows if r[0].startswith("ankle")) < 6
+
+
+def test_marker_map_and_cli_bad_input(tmp_path, capsys):
+    from hbe_sym.cli import main
+    from hbe_sym.io.mocap import read_marker_map
+
+    mm = read_marker_map(GAIT / "markers.toml")
+    assert mm.landmarks["V.Sacral"] == ("landmark.l.psis", "landmark.r.psis")
+    assert mm.bodies["R.Thigh.Upper"] == "thigh_r" and mm.weights["R.ASIS"] == 3.0
+    (tmp_path / "m.toml").write_text('[landmarks]\n"A" = 3\n[bodies]\n"A" = "pelvis"\n')
+    with pytest.raises(ValueError, match="landmark 'A'"):
+        read_marker_map(tmp_path / "m.toml")
+    (tmp_path / "n.toml").write_text('[landmark]\n"A" = "x"\n')
+    with pytest.raises(ValueError, match="unknown tables"):
+        read_marker_map(tmp_path / "n.toml")
+    # a TRC trial has no plates: without --grf the moments cannot be had, said before any fit
+    rc = main(["mocap", str(GAIT / "subject01_walk.trc"), "--static", str(GAIT / "subject01_static.trc"),
+               "--markers", str(GAIT / "markers.toml"), "--out", str(tmp_path / "o")])
+    assert rc == 2 and "no force plates" in capsys.readouterr().err
+    rc = main(["mocap", str(tmp_path / "none.trc"), "--static", str(GAIT / "subject01_static.trc"),
+               "--out", str(tmp_path / "o")])
+    assert rc == 2 and "no such file" in capsys.readouterr().err
+
+
+def test_residual_cutoff_in_the_pipeline(legs):
+    """With cutoff_hz="residual" the cut-off is Winter's residual analysis of the fitted markers:
+    on the synthetic sway (0.8 Hz) with 1 mm marker noise at 100 Hz it lands between the motion's
+    band and the noise's, and the moments stay those of the true motion to a few % of range."""
+    s = _synthetic_walk(legs, duration=1.2)
+    rng = np.random.default_rng(7)
+    d = MarkerData(s["tm"], list(LANDMARKS), s["X"] + rng.normal(0, 1e-3, s["X"].shape), 100.0)
+    g = GroundReaction("p", s["ta"], s["F"], s["cop"], np.outer(s["Tz"], [0, 0, 1.0]), np.ones(len(s["ta"]), bool))
+    r = lab_inverse_dynamics(legs, d, reactions=[g], names=LANDMARKS, cutoff_hz="residual")
+    assert 1.5 < r.cutoff_hz < 15, r.cutoff_hz
+    f = np.zeros((len(r.t), legs.nbody, 6))
+    gt = g.at(r.t)
+    f[:, legs.body_names.index("foot_r")] = _body_wrench(legs, s["q"][:len(r.t)], "foot_r", gt.force, gt.cop, gt.moment)
+    ref = legs.inverse_dynamics(s["q"][:len(r.t)], s["v"][:len(r.t)], s["a"][:len(r.t)], f)
+    mid = slice(15, len(r.t) - 15)
+    for c in ("hip_r_ry", "knee_r_ry", "ankle_r_ry"):
+        k = legs.coordinate_names.index(c)
+        assert np.sqrt(np.mean((r.tau[mid, k] - ref[mid, k]) ** 2)) < 0.05 * np.ptp(ref[mid, k]), c

@@ -1388,6 +1388,9 @@ def process_trial(cm, subject, static: MarkerData, trial: MarkerData, marker_map
     landmarks' centroid), :func:`register_markers` of the trial's markers on the scaled model at
     the static pose, then :func:`lab_inverse_dynamics` of the trial (``reactions`` and ``kw``
     passed on). Returns ``(ScaleResult, LabResult)``."""
+    if reactions is None and not trial.ground_reactions:
+        raise ValueError("process_trial: the trial has no force plates (FORCE_PLATFORM:USED is 0, or a TRC file): "
+                         "joint moments need the ground reactions; pass reactions= (hbe mocap --grf FILE.mot)")
     lm = {m: p for m, p in marker_map.landmarks.items() if m in static.names}
     if not lm:
         raise ValueError(f"process_trial: the static trial has none of the map's landmarks {sorted(marker_map.landmarks)}")
