@@ -12,6 +12,15 @@
 * :func:`inverse_kinematics`: per frame the weighted least-squares fit of a compiled model's
   named points to the markers (Levenberg-Marquardt on the model's compiled point Jacobians,
   warm-started from the previous frame), with the per-marker residuals.
+* :func:`c3d_ground_reactions` (a C3D's ``FORCE_PLATFORM`` TYPE 2 / 4 plates, also
+  ``MarkerData.ground_reactions``) and :func:`read_grf_mot` (OpenSim's GRF tables): per plate a
+  :class:`GroundReaction` on the subject (force, centre of pressure, free moment) in SI and this
+  project's axes.
+* :func:`scale_to_static` (a Subject's lengths fitted to a static trial's landmarks),
+  :func:`register_markers` (cluster markers placed on their bodies), :func:`lab_inverse_dynamics`
+  (IK, filtering, differentiation, the plates on the feet, inverse dynamics: a
+  :class:`LabResult` with angles, moments, powers, reactions, a DataFrame and .sto files) and
+  :func:`process_trial` (all of it on one trial; ``hbe mocap``).
 
 This module is in layer 3 (io): the model is taken as an argument (anything with
 ``point_positions``, ``point_jacobians``, ``point_names``, ``nq``, ``nv`` and
