@@ -97,6 +97,24 @@ def test_type2_plate_gives_the_known_load_back(tmp_path, origin_z):
     assert np.allclose(p["Tz"] * 1e-3, -g.moment, atol=1e-4)
 
 
+def test_c3d_events_read(tmp_path):
+    """A C3D's EVENT group (minutes and seconds) read as (context, label, time), sorted."""
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ("A",)
+    c["data"]["points"] = np.ones((4, 1, 10))
+    c.add_parameter("POINT", "UNITS", "mm")
+    c.add_event([0, 0.52], context="Right", label="Foot Off")
+    c.add_event([1, 0.25], context="Left", label="Foot Strike")
+    c.add_event([0, 0.05], context="Right", label="Foot Strike")
+    c.write(str(tmp_path / "e.c3d"))
+    ev = read_c3d(tmp_path / "e.c3d").events
+    assert [(a, b) for a, b, _ in ev] == [("Right", "Foot Strike"), ("Right", "Foot Off"), ("Left", "Foot Strike")]
+    assert np.allclose([t for *_, t in ev], [0.05, 0.52, 60.25], atol=1e-6)
+    assert read_c3d(_plate_c3d(tmp_path / "p.c3d", **LOAD, P=P_AMTI, centre_mm=[0.0, 0.0, 0.0],
+                               origin_mm=[0.0, 0.0, -40.0])).events == ()
+
+
 def test_type4_calibration_matrix_and_analog_scale(tmp_path):
     """A TYPE 4 plate whose channels are raw signals through a full (non-symmetric) calibration
     matrix, with ANALOG:SCALE factors and a surface 5 mm above the lab floor: the same load back,

@@ -76,6 +76,8 @@ class MarkerData:
     ``corners`` (3, 4), ``origin``), in the file's lab axes and units, not mapped.
     ground_reactions : per plate, its :class:`GroundReaction` on the subject in SI and this
     project's axes (:func:`c3d_ground_reactions`), empty when the file has no plate.
+    events : the file's events, (context, label, time s) sorted by time (a C3D's ``EVENT`` group:
+    ``Foot Strike`` / ``Foot Off`` in ``Left`` / ``Right``), empty when it has none.
     """
     times: np.ndarray
     names: tuple
@@ -89,6 +91,7 @@ class MarkerData:
     force_plates: dict = field(default_factory=dict)
     platforms: list = field(default_factory=list)
     ground_reactions: list = field(default_factory=list)
+    events: tuple = ()
 
     def __post_init__(self):
         self.times = np.asarray(self.times, float)
@@ -282,9 +285,19 @@ def read_c3d(path, rotation="z_up", plates: bool = True, threshold: float = 20.0
             platforms.append({k: (np.asarray(v, float).T if np.ndim(v) == 2 and k not in ("corners", "cal_matrix")
                                   else (np.asarray(v) if np.ndim(v) else v)) for k, v in p.items()})
     grf = c3d_ground_reactions(c, rotation=R, threshold=threshold, path=path) if plates and platforms else []
+    # events: EVENT:TIMES is (2, n), minutes then seconds (the C3D User Guide, the EVENT group)
+    ev = par.get("EVENT", {})
+    n_ev = int(np.asarray(ev.get("USED", {}).get("value", [0])).ravel()[0]) if "USED" in ev else 0
+    events = ()
+    if n_ev > 0:
+        tm = np.asarray(ev["TIMES"]["value"], float).reshape(2, -1)
+        ctx = list(ev.get("CONTEXTS", {}).get("value", [""] * n_ev)) + [""] * n_ev
+        lab = list(ev.get("LABELS", {}).get("value", [""] * n_ev)) + [""] * n_ev
+        events = tuple(sorted(((str(ctx[k]).strip(), str(lab[k]).strip(), float(60.0 * tm[0, k] + tm[1, k]))
+                               for k in range(n_ev)), key=lambda e: e[2]))
     return MarkerData(times, labels, X @ R.T, rate, units=str(units), rotation=R, analogs=analogs,
                       analog_names=alabels, analog_rate=arate, force_plates=plate_par, platforms=platforms,
-                      ground_reactions=grf)
+                      ground_reactions=grf, events=events)
 
 
 # -- OpenSim .mot / .sto --------------------------------------------------------------------------
