@@ -423,6 +423,10 @@ def test_lab_pipeline_bad_input_named(legs, tmp_path):
         lab_inverse_dynamics(legs, d, reactions=[short], names=LANDMARKS)
     with pytest.raises(ValueError, match="cutoff_hz"):
         lab_inverse_dynamics(legs, d, reactions=[g], names=LANDMARKS, cutoff_hz="winter")
+    idle = GroundReaction("p", s["ta"], np.zeros((len(s["ta"]), 3)), s["cop"], np.zeros((len(s["ta"]), 3)),
+                          np.zeros(len(s["ta"]), bool))
+    with pytest.raises(ValueError, match="no plate is loaded"):
+        lab_inverse_dynamics(legs, d, reactions=[idle], names=LANDMARKS)
 
 
 def test_register_markers_puts_cluster_markers_back(legs):

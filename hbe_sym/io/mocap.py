@@ -1322,6 +1322,9 @@ def lab_inverse_dynamics(cm, markers: MarkerData, reactions=None, names=None, we
                                  f"check the plate's axes (rotation) or pass feet=")
             contacts.append(Contact(g.name, b, int(s0), int(s1), float(t[s0]), float(t[s1]), dist[b]))
             fext[fr, cm.body_names.index(b)] += _body_wrench(cm, q[fr], b, r.force[fr], r.cop[fr], r.moment[fr])
+    if not contacts:
+        raise ValueError(f"lab_inverse_dynamics: no plate is loaded (normal force above its threshold) during the "
+                         f"trial {t[0]:g}..{t[-1]:g} s; the moments would be those of a body in the air")
     tau = cm.inverse_dynamics(q, v, a, fext)
     wrench = cm.joint_reactions(q, v, a, fext)
     out = LabResult(t.copy(), q, v, a, tau, tau * v, wrench, fext, tuple(cm.coordinate_names),
