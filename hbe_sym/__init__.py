@@ -24,7 +24,7 @@ def __getattr__(name):
         from . import sim
 
         return getattr(sim, name)
-    if name in ("inspect", "population"):
+    if name in ("inspect", "population", "equations"):
         import importlib
 
         return importlib.import_module(f".{name}", __name__)
