@@ -1,0 +1,145 @@
+"""The bounded allocation of muscle-driven tracking (templates/sim/boxls.c.j2 and the cerebellum):
+the bounded least-squares solver against SciPy's, and the closed loop with muscles too weak for
+the demand."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from hbe_sym.codegen.build import _compiler, _find_templates
+
+_DRIVER = r"""
+#include <math.h>
+#include <string.h>
+#include <stddef.h>
+{src}
+int run_boxls(int m, int n, const double* A, const double* b, const double* lo, const double* hi,
+              double* x, double* ws, double* work) {{
+  return boxls(m, n, A, b, lo, hi, x, ws, work);
+}}
+"""
+
+
+@pytest.fixture(scope="module")
+def boxls(tmp_path_factory):
+    """The compiled simulator's solver, built alone from its template (it is plain C)."""
+    cc = _compiler()
+    if shutil.which(cc) is None:
+        pytest.skip(f"no C compiler ({cc})")
+    d = tmp_path_factory.mktemp("boxls")
+    src = (_find_templates() / "sim" / "boxls.c.j2").read_text()
+    assert "{{" not in src and "{%" not in src  # no template constructs: the C is the template
+    (d / "boxls.c").write_text(_DRIVER.format(src=src))
+    subprocess.run([cc, "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", "-o", str(d / "boxls.so"),
+                    str(d / "boxls.c"), "-lm"], check=True, capture_output=True)
+    lib = ctypes.CDLL(str(d / "boxls.so"))
+    dp = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS")
+    lib.run_boxls.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, dp, dp, dp, dp, dp]
+    lib.run_boxls.restype = ctypes.c_int
+
+    def solve(A, b, lo, hi, x0=None, ws=None):
+        m, n = A.shape
+        x = np.zeros(n) if x0 is None else np.array(x0, float)
+        w = np.zeros(n) if ws is None else np.array(ws, float)
+        it = lib.run_boxls(m, n, np.asfortranarray(A).ravel(order="F").copy(), np.ascontiguousarray(b, float),
+                           np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float), x, w,
+                           np.zeros(m * n + 2 * m + 4 * n))
+        return x, w, it
+
+    return solve
+
+
+def _kkt(A, b, lo, hi, x):
+    """The largest violation of the optimality conditions of min |Ax - b|² over the box:
+    the projected gradient's norm, relative to the gradient's scale."""
+    g = A.T @ (A @ x - b)
+    pg = np.where(x <= lo, np.minimum(g, 0.0), np.where(x >= hi, np.maximum(g, 0.0), g))
+    return np.abs(pg).max() / (np.abs(A).max() * (np.abs(A @ x).max() + np.abs(b).max()) + 1e-300)
+
+
+def test_boxls_matches_scipy_on_random_problems(boxls):
+    """Random well-posed problems (1 to 12 variables, tall or square), some bounds active, some
+    not: the same minimiser as scipy.optimize.lsq_linear (BVLS, Stark & Parker 1995) to 1e-10,
+    and every warm start (any working set, any point) gives it too."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(7)
+    nact = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 13))
+        m = n + int(rng.integers(0, 4))
+        A = rng.normal(size=(m, n)) + 0.3 * np.eye(m, n) * rng.uniform(0, 3)
+        b = rng.normal(size=m) * rng.uniform(0.5, 5.0)
+        lo = -rng.uniform(0.05, 1.5, n)
+        hi = rng.uniform(0.05, 1.5, n)
+        ref = lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-15, lsq_solver="exact").x
+        x, ws, it = boxls(A, b, lo, hi)
+        assert it >= 0
+        assert np.abs(x - ref).max() < 1e-10, (trial, x, ref)
+        assert np.all(x >= lo) and np.all(x <= hi)
+        # the working set names the active bounds
+        np.testing.assert_array_equal(x[ws < 0], lo[ws < 0])
+        np.testing.assert_array_equal(x[ws > 0], hi[ws > 0])
+        nact += int(np.count_nonzero(ws))
+        # a warm start from a random working set and point reaches the same minimiser
+        x2, _, it2 = boxls(A, b, lo, hi, x0=rng.normal(size=n), ws=rng.integers(-1, 2, n))
+        assert it2 >= 0 and np.abs(x2 - ref).max() < 1e-10
+        # ... and from the optimum's own working set it needs no step
+        x3, _, it3 = boxls(A, b, lo, hi, x0=x, ws=ws)
+        assert it3 <= 1 and np.abs(x3 - ref).max() < 1e-10
+    assert nact > 300  # bounds were active, often
+
+
+def test_boxls_interior_all_active_and_degenerate(boxls):
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(3)
+    n = 6
+    A = rng.normal(size=(n, n)) + 2 * np.eye(n)
+    lo, hi = -np.ones(n), np.ones(n)
+    # interior: the unconstrained solution, exactly (no bound active)
+    xs = rng.uniform(-0.5, 0.5, n)
+    x, ws, _ = boxls(A, A @ xs, lo, hi)
+    np.testing.assert_allclose(x, xs, atol=1e-13)
+    assert not ws.any()
+    # all active: a diagonal problem whose target lies beyond every bound is the target clipped
+    D = np.diag(rng.uniform(0.5, 2.0, n))
+    t = np.where(rng.random(n) < 0.5, -3.0, 3.0)
+    x, ws, _ = boxls(D, D @ t, lo, hi)
+    np.testing.assert_array_equal(x, np.clip(t, lo, hi))
+    np.testing.assert_array_equal(ws, np.sign(t))
+    # a coupled problem with every bound active at the optimum (a vertex), as scipy finds
+    b = A @ (5 * np.sign(rng.normal(size=n)))
+    ref = lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-15).x
+    x, ws, _ = boxls(A, b, lo, hi)
+    np.testing.assert_allclose(x, ref, atol=1e-10)
+    # degenerate: the unconstrained optimum sits exactly on a bound (zero multiplier there)
+    xs = rng.uniform(-0.5, 0.5, n)
+    xs[2] = hi[2]
+    x, ws, _ = boxls(A, A @ xs, lo, hi, ws=np.ones(n))
+    np.testing.assert_allclose(x, xs, atol=1e-12)
+    # fixed variables (lo == hi) stay at their value; the rest is optimal
+    lo2, hi2 = lo.copy(), hi.copy()
+    lo2[[1, 4]] = hi2[[1, 4]] = [0.25, -0.5]
+    b = rng.normal(size=n) * 3
+    fixed = lo2 == hi2
+    ref = lsq_linear(A[:, ~fixed], b - A[:, fixed] @ lo2[fixed], bounds=(lo2[~fixed], hi2[~fixed]), method="bvls",
+                     tol=1e-15).x
+    x, ws, _ = boxls(A, b, lo2, hi2)
+    np.testing.assert_allclose(x[~fixed], ref, atol=1e-10)
+    assert x[1] == 0.25 and x[4] == -0.5
+    # a zero right-hand side inside the box: zero; badly scaled columns (1e-4 to 1e4) still solve
+    x, _, _ = boxls(A, np.zeros(n), lo, hi)
+    assert np.abs(x).max() < 1e-15
+    S = np.diag(10.0 ** np.linspace(-4, 4, n))
+    As = A @ S
+    b = rng.normal(size=n) * 10
+    ref = lsq_linear(As, b, bounds=(lo, hi), method="bvls", tol=1e-15).x
+    x, _, _ = boxls(As, b, lo, hi)
+    assert _kkt(As, b, lo, hi, x) < 1e-12
+    np.testing.assert_allclose(x, ref, atol=1e-8)
