@@ -131,7 +131,7 @@ CFG = Table("CFG", (
     "nstim_t", "ntau_t", "npt", "nplane", "npair", "nbelt", "nframe", "nframe_t", "nmot", "nu_t", "max_steps",
     "noise", "nmus", "nrec", "ecc_n", "fp_tol", "fp_maxit", "ntrack", "nref_t", "c0", "c1",
     "k0", "reflex", "nhist", "nfuzzy", "fuzzy_ngrid", "adapt", "k1", "k2", "settle", "nadapt_p", "adapt_min",
-    "jolt", "hook_every", "stream", "nchart", "chart_limit", "bal_omega0", "bal_px", "bal_py",
+    "jolt", "hook_every", "stream", "nchart", "chart_limit", "bal_omega0", "bal_px", "bal_py", "alloc",
 ), "configuration of a run (the seed as two 32-bit halves, exact in doubles)")
 
 COORD = Table("COORD", ("k", "limit", "alpha", "beta", "rmin", "rmax", "rotational", "has_rom", "kmin", "wmin",
@@ -169,10 +169,11 @@ FZ = Table("FZ", ("coord", "q_min", "q_max", "v_min", "v_max", "u_min", "u_max",
                   ("weights", NMF * NMF)),
            "per fuzzy joint: coordinate, universes of angle, rate (or momentum) and command, momentum flag, "
            "FAM output indices (9x9), rule weights (9x9)")
-TRACK = Table("TRACK", ("coord", "level", "bal_axis", "bal_gain"),
+TRACK = Table("TRACK", ("coord", "level", "bal_axis", "bal_gain", "weight"),
               "per tracked output: coordinate, relative degree (2 forces, 3 muscles), the balance layer's "
               "feed: the horizontal axis of the capture point's error it answers (-1 none, 0 x, 1 y) and the "
-              "reference shift per metre of that error (rad/m)")
+              "reference shift per metre of that error (rad/m), the bounded allocation's weight of its jerk "
+              "error (> 0, muscle-driven outputs)")
 STATUS = Table("STATUS", ("code", "time", "index", "steps", "rejected", "records", "h_last", "flushed", "switches",
                          "switch_dx", "switch_dv"),
                "the run's status: code (STATUS_CODES), stop time, first bad state entry, steps, rejected steps, "
@@ -203,7 +204,7 @@ ARGS = ("cfg", "p", "y0", "coord", "mus", "stim", "tau", "pts", "planes", "pairs
         "mot", "u", "track", "ref", "rfx", "fz", "p_ctrl", "adapt_idx", "hook", "charts")
 #: the simulator's outputs, in order (res[RES_*])
 RESULTS = ("t", "q", "v", "act", "wrench", "fc", "energy", "work", "cur", "status", "ut", "uf", "st", "th", "bkin",
-           "jolt", "chart")
+           "jolt", "chart", "sat")
 
 INTEGRATORS = {"rk4": 0, "dopri5": 1, "symplectic": 2, "euler-maruyama": 3, "heun": 4, "euler": 5, "implicit": 6}
 #: status codes of a run and what they mean

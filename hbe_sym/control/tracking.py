@@ -94,6 +94,24 @@ class Tracking:
     good as the muscles are strong and fast. Tracked translations and root coordinates (no
     muscles) are driven by generalized forces, with the gains ``force_gains`` = (c₀, c₁).
     Both polynomials must be Hurwitz.
+
+    ``allocation``: what the muscle-driven outputs do when a demand exceeds their muscles (a
+    stimulation beyond [0, 1]). ``"bounded"`` (the default): the torque rates that the outputs'
+    muscles can give (their stimulations in [0, 1]) that best realise the demanded jerks of all
+    of them together, min Σ wᵢ (jᵢ − jᵢ*)², the outputs coupled through the mass matrix (the
+    bounded least squares of ``templates/sim/boxls.c.j2``, solved in the compiled loop at every
+    evaluation of the law, warm-started from the last one's active set); while every demand is
+    feasible it is not solved and the law is the exact linearisation's, bit for bit.
+    ``"clip"``: each output's stimulation clipped on its own (the others assume its demand met).
+    ``Result.saturated`` records which outputs were saturated, ``Result.saturated_share()`` the
+    share over the run.
+
+    ``weights``: the weight wᵢ of each muscle-driven output's jerk error in the bounded
+    allocation (posture before the distal task): None gives each output the mass its joint
+    carries (its child body's subtree) as a share of the body's, so trunk and hips come before
+    the arms and the fingers; or a mapping from coordinate names or ``fnmatch`` patterns
+    (``"shoulder_*"``) to weights (the first matching pattern counts; the rest keep the
+    default), or one weight per tracked coordinate. Every weight must be positive and finite.
     """
 
     coordinates: Any
@@ -132,6 +150,44 @@ class Tracking:
     #: of the tracked ankle and hip rotations towards keeping the centre of mass over the support
     #: (force-driven outputs only)
     balance: Any = None
+    allocation: str = "bounded"
+    weights: Any = None
+
+    def allocation_weights(self, model, idx: np.ndarray) -> np.ndarray:
+        """The bounded allocation's weight of each tracked output (see ``weights``)."""
+        from fnmatch import fnmatchcase
+
+        # the mass each joint carries: its child body's subtree
+        sub = np.array(model.body_mass, float).copy()
+        for b in range(model.nbody - 1, 0, -1):
+            if model.body_parent[b] >= 0:
+                sub[model.body_parent[b]] += sub[b]
+        joint = np.searchsorted(np.asarray(model.joint_qadr), np.arange(model.nv), side="right") - 1
+        w = sub[joint[idx]] / float(np.sum(model.body_mass))
+        names = [model.coordinate_names[i] for i in idx]
+        if self.weights is None:
+            return w
+        if isinstance(self.weights, dict):
+            pats = list(self.weights.items())
+            unused = [p for p, _ in pats if not any(fnmatchcase(n, p) for n in names)]
+            if unused:
+                raise ValueError(f"tracking weights: {unused[:3]} match no tracked coordinate")
+            for k, n in enumerate(names):
+                for p, val in pats:
+                    if fnmatchcase(n, p):
+                        w[k] = val
+                        break
+        else:
+            arr = np.asarray(self.weights, float)
+            if arr.shape != (len(idx),):
+                raise ValueError(f"tracking weights: give a mapping or {len(idx)} weights (one per tracked "
+                                 f"coordinate), got shape {arr.shape}")
+            w = arr.copy()
+        w = np.asarray(w, float)
+        bad = np.flatnonzero(~(np.isfinite(w) & (w > 0)))
+        if bad.size:
+            raise ValueError(f"tracking weights must be positive and finite; {names[bad[0]]!r} has {w[bad[0]]}")
+        return w
 
     def controller_params(self, model, default: np.ndarray) -> np.ndarray:
         """The parameter vector of the controller's model."""
@@ -229,6 +285,9 @@ class Tracking:
         if self.reference.m != len(idx):
             raise ValueError(f"tracking: the reference has {self.reference.m} outputs for {len(idx)} coordinates")
         lv = self.levels(model, idx, np.zeros((0, L.MUS.stride)) if muscle_table is None else muscle_table)
+        if self.allocation not in ("bounded", "clip"):
+            raise ValueError(f"tracking allocation {self.allocation!r}: give 'bounded' or 'clip'")
+        weight = self.allocation_weights(model, idx)
         if self.muscles:
             if self.c2 is None:
                 raise ValueError("tracking through muscles needs c2 (the error polynomial has order 3)")
@@ -266,8 +325,8 @@ class Tracking:
                 raise ValueError("the balance layer feeds outputs driven by generalized forces (muscles=False)")
             axis, bgain = self.balance.feeds(cm, q0, idx)
             gains.update(self.balance.config(cm, q0))
-        return (L.TRACK.pack(len(idx), coord=idx, level=lv, bal_axis=axis, bal_gain=bgain), tab, len(grid),
-                gains)
+        return (L.TRACK.pack(len(idx), coord=idx, level=lv, bal_axis=axis, bal_gain=bgain, weight=weight), tab,
+                len(grid), gains)
 
 
 def tracking_efficiency(result, reference: Reference, coordinates=None) -> float:

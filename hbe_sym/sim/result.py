@@ -25,6 +25,8 @@ joint_jolt     (T, njoint, 6)         N/s, N m/s optional: the joint wrenches' t
 charts         (T, nswitching)        –         optional: the chart (0 first, 1 second) of each
                                                 switching joint's coordinates in q and v
                                                 (``info["charts"]`` names the joints)
+saturated      (T, ntrack)            –         optional: 1 where a muscle-driven tracked output
+                                                is saturated, else 0
 meta           () unicode string      –         JSON document, below
 ============== ====================== ========= ===========================================
 
@@ -57,7 +59,7 @@ FORMAT_VERSION = 1
 ARRAY_FIELDS = ("t", "q", "v", "activation", "joint_wrench", "contact_force", "energy", "work",
                 "motor_current")
 #: controller records: saved when non-empty, optional on load (empty (T, 0) when absent)
-OPTIONAL_FIELDS = ("stimulation", "control_torque", "fuzzy_torque", "adaptive_estimate", "charts")
+OPTIONAL_FIELDS = ("stimulation", "control_torque", "fuzzy_torque", "adaptive_estimate", "charts", "saturated")
 #: per-body records (T, nbody, k): saved when non-empty, optional on load
 OPTIONAL_BODY_FIELDS = {"body_com": 3, "body_com_velocity": 3, "body_com_acceleration": 3,
                         "body_angular_velocity": 3, "body_angular_acceleration": 3, "joint_jolt": 6}
@@ -160,6 +162,10 @@ class Result:
     #: first chart, 1: its second; ``info["charts"]`` names the joints, their first rotational
     #: coordinate and their two sequences); :meth:`q_in_chart` converts q to one chart
     charts: np.ndarray | None = None
+    #: (T, ntrack) 1 where a muscle-driven tracked output is saturated at the record: its demand
+    #: lies beyond what its muscles can give (``Tracking(allocation="bounded")``: the bounded
+    #: allocation holds it at a bound), else 0 (force-driven outputs: always 0)
+    saturated: np.ndarray | None = None
     tracked_names: tuple = ()
     fuzzy_names: tuple = ()
     body_com: np.ndarray | None = None
@@ -194,6 +200,15 @@ class Result:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    def saturated_share(self) -> float:
+        """The share of (record, tracked output) pairs saturated (:attr:`saturated`), over the
+        muscle-driven outputs (``info["tracked_levels"]`` 3); nan for a run without them."""
+        s = np.asarray(self.saturated)
+        levels = self.info.get("tracked_levels")
+        if levels is not None and s.ndim == 2 and len(levels) == s.shape[1]:
+            s = s[:, np.asarray(levels) == 3]
+        return float(s.mean()) if s.size else float("nan")
 
     # -- switching charts -------------------------------------------------------------------------
     def in_chart(self, chart: int = 0) -> tuple:

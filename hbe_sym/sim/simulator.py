@@ -70,7 +70,8 @@ def _fields(buf: dict, i0: int, i1: int, views: dict) -> dict:
                 body_com=bk[:, :, L.BK.cols("com")], body_com_velocity=bk[:, :, L.BK.cols("com_v")],
                 body_com_acceleration=bk[:, :, L.BK.cols("com_a")], body_angular_velocity=bk[:, :, L.BK.cols("w")],
                 body_angular_acceleration=bk[:, :, L.BK.cols("alpha")],
-                joint_jolt=buf["jolt"][r] if views["jolt"] else None, charts=buf["chart"][r, :views["nchart"]])
+                joint_jolt=buf["jolt"][r] if views["jolt"] else None, charts=buf["chart"][r, :views["nchart"]],
+                saturated=buf["sat"][r, :views["ntrack"]])
 
 
 def _chart_table(m, enabled: bool, pinned_coords: set) -> tuple:
@@ -412,7 +413,8 @@ class Simulator:
             ntrack = len(track)
             if ntrack < nv and any(mo.rotor_inertia for mo in self.motors):
                 raise ValueError("tracking a subset of coordinates with motor rotor inertia is not supported")
-            cfg.update(adapt=float(tracking.adaptation or 0.0), settle=float(bool(tracking.settle)), **gains)
+            cfg.update(adapt=float(tracking.adaptation or 0.0), settle=float(bool(tracking.settle)),
+                       alloc=float(tracking.allocation == "bounded"), **gains)
             p_ctrl = tracking.controller_params(m, cm.params)
             adapt_idx, adapt_names = tracking.adapted_parameters(m)
             cfg.update(nadapt_p=float(len(adapt_idx)), adapt_min=float(tracking.adapt_min))
@@ -475,7 +477,8 @@ class Simulator:
                       fc=(nrec, max(npt, 1), 3), energy=(nrec,), work=(nrec,), cur=(nrec, max(nmot, 1)),
                       status=(L.STATUS.stride,), ut=(nrec, max(ntrack, 1)), uf=(nrec, max(nfz, 1)),
                       st=(nrec, max(nmus, 1)), th=(nrec, max(nadapt, 1)), bkin=(nrec, nb, L.BK.stride),
-                      jolt=(nrec, nb, 6) if record_jolt else (1,), chart=(nrec, max(len(chart_tab), 1)))
+                      jolt=(nrec, nb, 6) if record_jolt else (1,), chart=(nrec, max(len(chart_tab), 1)),
+                      sat=(nrec, max(ntrack, 1)))
         # the record buffers: all records, or with ``out`` a chunk that the hook streams to disk
         per_record = sum(int(np.prod(shapes[r][1:])) for r in _RECORDED if not (r == "jolt" and not record_jolt))
         need = 8 * nrec * per_record
@@ -546,6 +549,8 @@ class Simulator:
                 "gravity": [float(g) for g in m.gravity], "charts": chart_info,
                 "chart_switches": int(st["switches"]), "chart_switch_jump": float(st["switch_dx"]),
                 "chart_switch_jump_rate": float(st["switch_dv"]),
+                # each tracked output's relative degree (3: muscle-driven; Result.saturated_share)
+                "tracked_levels": [int(x) for x in track[:ntrack, L.TRACK.col("level")]],
                 # what the body touched, for the viewer (hbe_sym.viewer)
                 "environment": environment.describe(m)}
         names = dict(coordinate_names=m.coordinate_names, body_names=m.body_names,
