@@ -143,3 +143,98 @@ def test_boxls_interior_all_active_and_degenerate(boxls):
     x, _, _ = boxls(As, b, lo, hi)
     assert _kkt(As, b, lo, hi, x) < 1e-12
     np.testing.assert_allclose(x, ref, atol=1e-8)
+
+
+# -- the closed loop ------------------------------------------------------------------------------
+
+from hbe_sym.control import Reference, Tracking, tracking_efficiency  # noqa: E402
+from hbe_sym.sim import Environment, Simulator  # noqa: E402
+
+NONE = Environment.none()
+_T = np.linspace(0, 2, 201)
+#: a swing of both links of the double pendulum, starting and ending at rest
+_REF = Reference(_T, np.column_stack([0.8 * np.sin(3 * _T) ** 3, -0.6 * np.sin(3 * _T) ** 3]))
+
+
+def _run(cm, F0, **kw):
+    tr = Tracking.critically_damped("all", _REF, omega=15.0, muscles=True, **kw)
+    return Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": F0, "F0_neg": F0}).run(
+        2.0, environment=NONE, record_every=0.01, tracking=tr)
+
+
+@pytest.fixture(scope="module")
+def capacity(compiled_small):
+    """The muscles' strength F0 at which the swing is just feasible: the strong muscles' run is
+    exact, so the same motion with muscles k times weaker needs k times the activation and the
+    stimulation (both linear in 1/F0 along a fixed motion): F0_cap = F0 max S."""
+    cm = compiled_small["double_pendulum"]
+    strong = _run(cm, 400.0)
+    assert strong.saturated_share() == 0.0
+    return cm, strong, 400.0 * strong.stimulation.max()
+
+
+def test_feasible_demand_is_the_exact_linearisation_bit_for_bit(capacity):
+    """While no output saturates the bounded allocation is not solved: the run is today's
+    clipping law's, record for record, and its error the closed form's."""
+    cm, strong, F0c = capacity
+    clip = _run(cm, 400.0, allocation="clip")
+    for k in ("q", "v", "stimulation", "activation", "control_torque"):
+        np.testing.assert_array_equal(getattr(strong, k), getattr(clip, k))
+    assert not strong.saturated.any() and strong.saturated.shape == (len(strong.t), 2)
+    assert np.abs(strong.q - _REF(strong.t)).max() < 2e-6
+    # just above the capacity still nothing saturates (the capacity is right), just below it does
+    assert _run(cm, 1.02 * F0c).saturated_share() == 0.0
+    assert _run(cm, 0.9 * F0c).saturated_share() > 0.0
+
+
+def test_twice_the_capacity_degrades_smoothly(capacity):
+    """Demands of 1.25 to 4 times what the muscles can give: every run completes with a bounded
+    error that grows smoothly with the demand ratio; at twice the capacity the bounded allocation
+    tracks far better than clipping each output on its own (whose others assume its demand met)."""
+    cm, _, F0c = capacity
+    ratios = np.array([1.25, 1.5, 2.0, 2.5, 3.0, 4.0])
+    err, share = [], []
+    for k in ratios:
+        r = _run(cm, F0c / k)
+        err.append(np.abs(r.q - _REF(r.t)).max())
+        share.append(r.saturated_share())
+        assert r.stimulation.max() <= 1.0 and r.stimulation.min() >= 0.0
+        if k == 2.0:
+            eff = tracking_efficiency(r, _REF)
+            clip = _run(cm, F0c / k, allocation="clip")
+            eff_clip = tracking_efficiency(clip, _REF)
+            print(f"twice the capacity: efficiency {eff:.1f} % (clipping: {eff_clip:.1f} %), saturated share "
+                  f"{share[-1]:.3f}, largest error {err[-1]:.3f} rad")
+            assert eff > 85.0 and eff > eff_clip + 15.0
+    err, share = np.array(err), np.array(share)
+    print("demand ratio", ratios, "largest error (rad)", err.round(4), "saturated share", share.round(3))
+    # bounded, growing with the demand, without a jump (no divergence, no cascade)
+    assert err.max() < 0.6
+    assert np.all(np.diff(err) > 0) and np.all(np.diff(share) >= 0)
+    assert np.all(np.diff(err) / np.diff(ratios) < 0.4)
+
+
+def test_weights_set_the_priority(capacity):
+    """A heavy weight on an output's jerk error keeps it nearer its reference than the other, at
+    the other's expense; the default (the mass each joint carries) favours the proximal joint."""
+    cm, _, F0c = capacity
+    e = {}
+    for name, w in (("first", {"j1_rx": 1.0, "j2_rx": 0.01}), ("second", {"j1_rx": 0.01, "j2_rx": 1.0}),
+                    ("default", None)):
+        r = _run(cm, F0c / 2, weights=w)
+        e[name] = np.abs(r.q - _REF(r.t)).max(axis=0)
+    assert e["first"][0] < 0.5 * e["second"][0] and e["second"][1] < 0.5 * e["first"][1]
+    m = cm.model
+    w = Tracking("all", _REF, muscles=True).allocation_weights(m, np.arange(2))
+    np.testing.assert_allclose(w, [1.0, m.body_mass[1] / m.body_mass.sum()])
+    assert e["default"][0] < e["second"][0]
+
+
+def test_allocation_bad_input(compiled_small):
+    cm = compiled_small["double_pendulum"]
+    sim = Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": 40.0, "F0_neg": 40.0})
+    bad = [(dict(allocation="qp"), "allocation 'qp'"), (dict(weights={"knee_*": 1.0}), "match no tracked"),
+           (dict(weights=[1.0]), "one per tracked"), (dict(weights={"j1_rx": 0.0}), "positive and finite")]
+    for kw, msg in bad:
+        with pytest.raises(ValueError, match=msg):
+            sim.run(0.01, environment=NONE, tracking=Tracking.critically_damped("all", _REF, 15.0, muscles=True, **kw))
