@@ -48,7 +48,7 @@ def boxls(tmp_path_factory):
         w = np.zeros(n) if ws is None else np.array(ws, float)
         it = lib.run_boxls(m, n, np.asfortranarray(A).ravel(order="F").copy(), np.ascontiguousarray(b, float),
                            np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float), x, w,
-                           np.zeros(m * m + m * n + 2 * m + 3 * n))
+                           np.zeros(m * m + m * n + 2 * m + 4 * n))
         return x, w, it
 
     return solve

@@ -175,11 +175,12 @@ TRACK = Table("TRACK", ("coord", "level", "bal_axis", "bal_gain", "weight"),
               "reference shift per metre of that error (rad/m), the bounded allocation's weight of its jerk "
               "error (> 0, muscle-driven outputs)")
 STATUS = Table("STATUS", ("code", "time", "index", "steps", "rejected", "records", "h_last", "flushed", "switches",
-                         "switch_dx", "switch_dv"),
+                         "switch_dx", "switch_dv", "alloc_solves", "alloc_iters", "alloc_capped"),
                "the run's status: code (STATUS_CODES), stop time, first bad state entry, steps, rejected steps, "
                "records in the buffer, last step, records handed to the hook before (streaming), chart switches, "
                "the largest change of a body origin's world position (m) and velocity (m/s, angular: rad/s) "
-               "at a switch (the switch's own check: zero to rounding)")
+               "at a switch (the switch's own check: zero to rounding), the bounded allocation's solves, their "
+               "iterations (of the solves that converged) and the solves that reached the iteration cap")
 BS = Table("BS", (("R", 9), ("o", 3), ("vo", 3), ("w", 3)),
            "per body: rotation rows (body to world), origin (world), origin velocity (world), angular velocity (world)")
 assert BS.stride == BODY_STATE_STRIDE

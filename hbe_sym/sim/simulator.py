@@ -549,6 +549,9 @@ class Simulator:
                 "gravity": [float(g) for g in m.gravity], "charts": chart_info,
                 "chart_switches": int(st["switches"]), "chart_switch_jump": float(st["switch_dx"]),
                 "chart_switch_jump_rate": float(st["switch_dv"]),
+                # the bounded allocation (Tracking(allocation="bounded")): solves, their iterations, capped solves
+                "allocation": {"solves": int(st["alloc_solves"]), "iterations": int(st["alloc_iters"]),
+                               "capped": int(st["alloc_capped"])},
                 # each tracked output's relative degree (3: muscle-driven; Result.saturated_share)
                 "tracked_levels": [int(x) for x in track[:ntrack, L.TRACK.col("level")]],
                 # what the body touched, for the viewer (hbe_sym.viewer)
