@@ -223,6 +223,7 @@ def test_weights_set_the_priority(capacity):
                     ("default", None)):
         r = _run(cm, F0c / 2, weights=w)
         e[name] = np.abs(r.q - _REF(r.t)).max(axis=0)
+        print(f"weights {name}: largest errors {e[name].round(4)} rad")
     assert e["first"][0] < 0.5 * e["second"][0] and e["second"][1] < 0.5 * e["first"][1]
     m = cm.model
     w = Tracking("all", _REF, muscles=True).allocation_weights(m, np.arange(2))

@@ -1,14 +1,15 @@
 """The cost of the bounded allocation (issue 10 §2) in a muscle-driven tracking step.
 
-The full default body tracks its 132 joint rotations through their muscles (relative degree 3,
-RK4 at 2e-5 s, translations passive, root free, no ground) from a start with both elbows and
-glenohumeral joints 0.4 rad off the reference: the demand exceeds the arms' muscles from the first
-step, so the allocation is solved at every evaluation of the law (its H: one hybrid dynamics
-per muscle-driven output; its bounded least squares: 132 variables). Ours: the step with
-``allocation="bounded"``; peer: the same step with each output clipped on its own
-(``"clip"``), in the same run, and the same run with no output saturated (the allocation then
-skipped). The saturated share of each run is stored beside the ratios; no target (the ratio is
-reported).
+The full default body holds its posture (every joint at zero) through the 132 joint rotations'
+muscles (relative degree 3, RK4 at 2e-5 s, translations passive, root free, no ground),
+starting with every muscle at 5 % activation instead of the activation that holds the posture
+(``settle=False``): about 30 % of the outputs' demands (the spine, hips, knees, shoulder
+girdle) exceed their muscles from the first step, so the allocation is solved at every
+evaluation of the law (its H: one hybrid dynamics per muscle-driven output; its bounded least
+squares: 132 variables). Ours: that step with ``allocation="bounded"``; peers, in the same run:
+the same step with each output clipped on its own (``"clip"``), and the step of the settled
+start (``settle=True``), where nothing saturates and the allocation is skipped. The saturated
+shares and the solver's mean iterations per solve are stored beside the ratios; no target.
 """
 
 from __future__ import annotations
@@ -29,26 +30,23 @@ def test_bounded_allocation_cost(benchmark, full_body):
     idx = Tracking("rotations", None).indices(m)
     t = np.linspace(0, 1, 11)
     ref = Reference(t, np.zeros((len(t), len(idx))))
-    q0 = np.zeros(m.nq)
-    for side in ("l", "r"):
-        for c in (f"elbow_{side}_ry", f"glenohumeral_{side}_ry"):
-            q0[m.coordinate_id(c)] = 0.4
     dt, steps = 2e-5, 40
     sim = Simulator(cm, integrator="rk4", dt=dt)
 
-    def run(alloc, start):
-        tr = Tracking.critically_damped("rotations", ref, omega=10.0, muscles=True, allocation=alloc, settle=False)
-        return sim.run(steps * dt, q0=start, record_every=steps * dt / 4, environment=Environment.none(),
+    def run(alloc, settle=False):
+        tr = Tracking.critically_damped("rotations", ref, omega=10.0, muscles=True, allocation=alloc, settle=settle)
+        return sim.run(steps * dt, q0=np.zeros(m.nq), record_every=steps * dt / 4, environment=Environment.none(),
                        tracking=tr, activation0=0.05)
 
-    benchmark.pedantic(lambda: run("bounded", q0), rounds=3, iterations=1)
-    r = run("bounded", q0)
-    assert r.saturated_share() > 0.0
+    benchmark.pedantic(lambda: run("bounded"), rounds=3, iterations=1)
+    r = run("bounded")
+    assert r.saturated_share() > 0.1 and r.info["allocation"]["capped"] == 0
     if benchmark.disabled:
         return
-    best = lambda alloc, start: min(run(alloc, start).info["wall_time"] for _ in range(3)) / steps  # noqa: E731
-    times = {"ours": best("bounded", q0), "step_clip": best("clip", q0),
-             "step_unsaturated": best("bounded", np.zeros(m.nq))}
+    best = lambda alloc, settle=False: min(run(alloc, settle).info["wall_time"] for _ in range(3)) / steps  # noqa: E731
+    times = {"ours": best("bounded"), "step_clip": best("clip"), "step_unsaturated": best("bounded", True)}
+    al = r.info["allocation"]
     benchmark.extra_info["saturated_share"] = round(r.saturated_share(), 4)
-    benchmark.extra_info["saturated_share_clip"] = round(run("clip", q0).saturated_share(), 4)
+    benchmark.extra_info["saturated_share_clip"] = round(run("clip").saturated_share(), 4)
+    benchmark.extra_info["iterations_per_solve"] = round(al["iterations"] / max(al["solves"], 1), 2)
     check_targets(benchmark, times, {"step_clip": None, "step_unsaturated": None})
