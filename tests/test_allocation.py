@@ -239,3 +239,36 @@ def test_allocation_bad_input(compiled_small):
     for kw, msg in bad:
         with pytest.raises(ValueError, match=msg):
             sim.run(0.01, environment=NONE, tracking=Tracking.critically_damped("all", _REF, 15.0, muscles=True, **kw))
+
+
+def test_with_a_force_driven_output(compiled_small):
+    """A planar leg whose knee translation is tracked by a generalized force (prescribed in the
+    allocation's H, the hybrid dynamics' columns) and its three rotations through weak muscles:
+    the run completes with a bounded error, better than clipping, and nothing saturates with
+    strong muscles (the runs are then the clipping law's, bit for bit)."""
+    cm = compiled_small["planar_leg"]
+    t = np.linspace(0, 2, 201)
+    s = np.sin(3 * t) ** 3
+    ref = Reference(t, np.column_stack([0.5 * s, 0.0 * s, -0.8 * s, 0.4 * s]))
+    names = ["hip_ry", "knee_tz", "knee_ry", "ankle_ry"]
+    out = {}
+    for F0 in (400.0, 15.0):
+        for alloc in ("bounded", "clip"):
+            tr = Tracking.critically_damped(names, ref, omega=15.0, muscles=True, allocation=alloc)
+            r = Simulator(cm, integrator="rk4", dt=1e-3, passive={"F0_pos": F0, "F0_neg": F0}).run(
+                2.0, environment=NONE, record_every=0.01, tracking=tr)
+            out[F0, alloc] = r
+    strong = out[400.0, "bounded"]
+    assert strong.saturated_share() == 0.0 and strong.info["tracked_levels"] == [3, 2, 3, 3]
+    np.testing.assert_array_equal(strong.q, out[400.0, "clip"].q)
+    weak, clip = out[15.0, "bounded"], out[15.0, "clip"]
+    rot = [0, 2, 3]
+    e_b = np.abs(weak.q[:, rot] - ref(weak.t)[:, rot]).max()
+    e_c = np.abs(clip.q[:, rot] - ref(clip.t)[:, rot]).max()
+    print(f"planar leg, weak muscles: saturated share {weak.saturated_share():.3f}, largest error {e_b:.4f} rad "
+          f"(clipping {e_c:.4f}), solves {weak.info['allocation']}")
+    assert weak.saturated_share() > 0.05 and weak.info["allocation"]["solves"] > 0
+    assert weak.info["allocation"]["capped"] == 0
+    assert e_b < e_c and e_b < 0.5
+    # the force-driven output is never saturated and still tracks (its force is unbounded)
+    assert not weak.saturated[:, 1].any()
