@@ -54,7 +54,7 @@ def load_model(source: Any = None) -> Model:
 _LABELS = {"fd": "forward_dynamics", "id": "inverse_dynamics", "M": "mass_matrix", "coriolis": "coriolis",
            "gravity": "gravity_forces", "energy": "kinetic_energy/potential_energy", "hamiltonian": "hamiltonian",
            "hamilton": "hamilton", "fk": "forward_kinematics", "com": "com", "hd": "hybrid_dynamics",
-           "hd_dot": "hybrid_dynamics_derivative", "joint_X": "joint_transform", "joint_S": "joint_motion_subspace",
+           "hd_rate": "hybrid_dynamics_derivative", "joint_X": "joint_transform", "joint_S": "joint_motion_subspace",
            "id_ext": "inverse_dynamics", "joint_wrench": "joint_reactions", "jac": "jacobian",
            "body_state": "point_kinematics", "body_kin": "point_kinematics"}
 
@@ -91,7 +91,7 @@ class CompiledModel:
         self._fd, self._id, self._M = f["fd"], f["id"], f["M"]
         self._cv, self._g, self._energy = f["coriolis"], f["gravity"], f["energy"]
         self._H, self._ham, self._fk, self._com = f["hamiltonian"], f["hamilton"], f["fk"], f["com"]
-        self._hd, self._hd_dot = f["hd"], f["hd_dot"]
+        self._hd, self._hd_rate = f["hd"], f["hd_rate"]
         # the simulator's own RNEA with external wrenches and its joint wrenches (the "sim"
         # family): the same compiled definitions as a run's Result.joint_wrench
         self._id_ext, self._wrench = f["id_ext"], f["joint_wrench"]
@@ -218,12 +218,21 @@ class CompiledModel:
     def hybrid_dynamics_derivative(self, q, v, a, tau, free, dq, dv, da, dtau, fext=None, dfext=None, *,
                                    threads=None) -> tuple:
         """The directional derivative of :meth:`hybrid_dynamics` along (dq, dv, da, dtau, dfext)
-        (forward mode, exact): ``(da_out, dtau_out)``. Along the flow (dq = v, dv = a) it is the
-        time derivative the relative-degree-3 tracking law needs."""
+        (exact): ``(da_out, dtau_out)``. Along the flow (dq = v, dv = a) it is the time derivative
+        the relative-degree-3 tracking law needs.
+
+        Computed as the compiled simulator does: the hybrid dynamics' accelerations a at the
+        point, then ``hd_rate``, the RNEA's forward mode at a (b) and the hybrid dynamics
+        without velocities or gravity, M a' = tau' - b with a' given on the prescribed
+        coordinates and tau' on the free ones."""
         label = "hybrid_dynamics_derivative"
-        args = (q, v, a, tau, free, self._fext(fext, q, label, "fext"), self.params, dq, dv, da, dtau,
-                self._fext(dfext, q, label, "dfext"))
-        return self._hd_dot(*args) if threads is None else self._hd_dot(*args, threads=threads)
+        fe = self._fext(fext, q, label, "fext")
+        if threads is None:
+            a_out, _ = self._hd(q, v, a, tau, free, fe, self.params)
+        else:
+            a_out, _ = self._hd(q, v, a, tau, free, fe, self.params, threads=threads)
+        args = (q, v, a_out, free, fe, self.params, dq, dv, da, dtau, self._fext(dfext, q, label, "dfext"))
+        return self._hd_rate(*args) if threads is None else self._hd_rate(*args, threads=threads)
 
     def _fext(self, fext, q, label="fext", name="fext"):
         """External wrenches (nbody, 6) or (N, nbody, 6), or :class:`ExternalForce` items, as the

@@ -197,29 +197,41 @@ def iter_families(model, prefix: str):
          ["q", "v", "a", "fext", "p", "w"], ["Ytw"]),
     ]))
     # hybrid dynamics: prescribed accelerations on some coordinates, given forces on the rest
-    # (a runtime 0/1 mask "free"), and its derivative along a tangent (forward mode): what the
-    # cerebellar controller needs to prescribe outputs' accelerations (relative degree 2) or
-    # their jerks through the muscles (relative degree 3), O(n) either way
+    # (a runtime 0/1 mask "free"), and its rate along a tangent: what the cerebellar controller
+    # needs to prescribe outputs' accelerations (relative degree 2) or their jerks through the
+    # muscles (relative degree 3), O(n) either way
     aa = ca.SX.sym("a", model.nv)
     tt = ca.SX.sym("tau", model.nv)
     free = ca.SX.sym("free", model.nv)
     fext3 = ca.SX.sym("fext", 6 * model.nbody)
     f3 = lst(fext3)
-    a_hd, t_hd = derive.hybrid_dynamics(model, ql, vl, lst(aa), lst(tt), lst(free), pl, bk=bk,
-                                        f_ext=[f3[6 * i: 6 * i + 6] for i in range(model.nbody)])
+    fe3 = [f3[6 * i: 6 * i + 6] for i in range(model.nbody)]
+    a_hd, t_hd = derive.hybrid_dynamics(model, ql, vl, lst(aa), lst(tt), lst(free), pl, bk=bk, f_ext=fe3)
     out_hd = ca.vertcat(dense(a_hd), dense(t_hd))
-    x_hd = ca.vertcat(q, v, aa, tt, fext3)
     dq, dv = ca.SX.sym("dq", model.nq), ca.SX.sym("dv", model.nv)
     da, dt = ca.SX.sym("da", model.nv), ca.SX.sym("dtau", model.nv)
     dfe = ca.SX.sym("dfext", 6 * model.nbody)
-    d_hd = ca.jtimes(out_hd, x_hd, ca.vertcat(dq, dv, da, dt, dfe))
+    # the rate of the hybrid dynamics at a state whose accelerations a (all coordinates) it
+    # gave: the motion satisfies M(q) a + h(q, v) - J^T fext = tau, so along (dq, dv, da, dtau,
+    # dfext) M a' = tau' - b with b = dID/d(q, v, fext) (dq, dv, dfext) at the fixed a (one
+    # forward-mode sweep of the RNEA), and a' on the prescribed coordinates, tau' on the free
+    # ones: the hybrid dynamics again, without velocities or gravity (Featherstone 2008, sec.
+    # 9.2), then tau' = M a' + b. The forward mode of the whole hybrid dynamics gives the same
+    # numbers from a graph about twice as large (and 9x the time: its values crossing the cuts
+    # of a 315k-statement unit)
+    tau_id = dense(derive.rnea(model, ql, vl, lst(aa), pl, bk=bk, f_ext=fe3))
+    b_id = ca.jtimes(tau_id, ca.vertcat(q, v, fext3), ca.vertcat(dq, dv, dfe))
+    bl = lst(b_id)
+    dtl = lst(dt)
+    a_lin, t_lin = derive.hybrid_dynamics(model, ql, None, lst(da), [dtl[k] - bl[k] for k in range(model.nv)],
+                                          lst(free), pl, bk=bk, gravity=False)
     n = model.nv
     yield (Family("hd", [
         ("hd", ca.Function(f"{prefix}_hd", [q, v, aa, tt, free, fext3, p], [out_hd[:n], out_hd[n:]]),
          ["q", "v", "a", "tau", "free", "fext", "p"], ["a", "tau"]),
-        ("hd_dot", ca.Function(f"{prefix}_hd_dot", [q, v, aa, tt, free, fext3, p, dq, dv, da, dt, dfe],
-                               [ca.densify(d_hd[:n]), ca.densify(d_hd[n:])]),
-         ["q", "v", "a", "tau", "free", "fext", "p", "dq", "dv", "da", "dtau", "dfext"], ["da", "dtau"]),
+        ("hd_rate", ca.Function(f"{prefix}_hd_rate", [q, v, aa, free, fext3, p, dq, dv, da, dt, dfe],
+                                [dense(a_lin), dense(t_lin) + b_id]),
+         ["q", "v", "a", "free", "fext", "p", "dq", "dv", "da", "dtau", "dfext"], ["da", "dtau"]),
     ]))
     # what a record needs beyond the state: the bodies' centre-of-mass kinematics with their
     # accelerations (HIC, chest 3 ms and BrIC read them), and the joint wrenches' time rate (the
