@@ -131,7 +131,7 @@ CFG = Table("CFG", (
     "nstim_t", "ntau_t", "npt", "nplane", "npair", "nbelt", "nframe", "nframe_t", "nmot", "nu_t", "max_steps",
     "noise", "nmus", "nrec", "ecc_n", "fp_tol", "fp_maxit", "ntrack", "nref_t", "c0", "c1",
     "k0", "reflex", "nhist", "nfuzzy", "fuzzy_ngrid", "adapt", "k1", "k2", "settle", "nadapt_p", "adapt_min",
-    "jolt", "hook_every", "stream", "nchart", "chart_limit", "bal_omega0", "bal_px", "bal_py", "dbg",
+    "jolt", "hook_every", "stream", "nchart", "chart_limit", "bal_omega0", "bal_px", "bal_py",
 ), "configuration of a run (the seed as two 32-bit halves, exact in doubles)")
 
 COORD = Table("COORD", ("k", "limit", "alpha", "beta", "rmin", "rmax", "rotational", "has_rom", "kmin", "wmin",

@@ -395,8 +395,6 @@ class Simulator:
         nrec = int(math.floor(duration / record_every + 1e-9)) + 1
         seed = _seed(seed)
         cfg = dict.fromkeys(L.CFG.names, 0.0)
-        import os
-        cfg['dbg'] = float(os.environ.get('HBE_MS_DBG', '0'))
         cfg.update(integrator=INTEGRATORS[self.integrator], h=self.dt, duration=float(duration),
                    record_every=float(record_every), rtol=self.rtol, atol=self.atol, hmin=self.h_min,
                    hmax=min(self.h_max, duration), seed_hi=float(seed >> 32), seed_lo=float(seed & 0xFFFFFFFF),
