@@ -227,10 +227,14 @@ class CompiledModel:
         coordinates and tau' on the free ones."""
         label = "hybrid_dynamics_derivative"
         fe = self._fext(fext, q, label, "fext")
-        if threads is None:
-            a_out, _ = self._hd(q, v, a, tau, free, fe, self.params)
-        else:
-            a_out, _ = self._hd(q, v, a, tau, free, fe, self.params, threads=threads)
+        try:
+            if threads is None:
+                a_out, _ = self._hd(q, v, a, tau, free, fe, self.params)
+            else:
+                a_out, _ = self._hd(q, v, a, tau, free, fe, self.params, threads=threads)
+        except (ValueError, TypeError, FloatingPointError) as e:
+            # bad input names this method, not the hybrid dynamics it calls first
+            raise type(e)(str(e).replace(f"{self._hd.label}:", f"{label}:", 1)) from None
         args = (q, v, a_out, free, fe, self.params, dq, dv, da, dtau, self._fext(dfext, q, label, "dfext"))
         return self._hd_rate(*args) if threads is None else self._hd_rate(*args, threads=threads)
 

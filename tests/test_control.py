@@ -252,6 +252,43 @@ def test_full_body_tracking_through_muscles(full_body):
     assert r.control_torque.shape == (len(r.t), 132)
 
 
+def test_full_body_tracking_through_muscles_implicit(full_body):
+    """The case above with the implicit step at 0.25 ms (12.5x rk4's step), whose discrete law
+    holds the stimulation over each step and sets it so that the step ends on the order-3 error
+    dynamics (templates/sim/cerebellum.c.j2, cerebellum_step), against rk4 at 0.02 ms with the
+    continuous law. The elbow follows the same closed form to a small share of its error; the
+    other 131 rotations, exactly still under the continuous law, move a little: inside each
+    step the held stimulation leaves the body open-loop, and the light, stiff joints (the
+    shoulder girdle's) ring there (measured: 6e-4 rad at 2.5e-4 s, 2e-4 rad at 5e-5 s, 9e-5 rad
+    at 2e-5 s after 0.1 s), so the bound is 3 % of the commanded motion (0.05 rad) and the
+    difference shrinks with the step."""
+    from hbe_sym.sim import settled_on_ground
+
+    cm, m = full_body, full_body.model
+    q0 = settled_on_ground(cm, passive=True)
+    idx = Tracking("rotations", None).indices(m)
+    t = np.linspace(0, 1, 11)
+    w = 10.0
+    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=w, muscles=True)
+    qs = q0.copy()
+    el = m.coordinate_id("elbow_r_ry")
+    qs[el] += 0.05
+    runs = {(name, dt): Simulator(cm, integrator=name, dt=dt).run(0.05, q0=qs, record_every=5e-3, tracking=tr,
+                                                                   activation0=0.02)
+            for name, dt in (("rk4", 2e-5), ("implicit", 2.5e-4), ("implicit", 1e-4))}
+    ref, r = runs[("rk4", 2e-5)], runs[("implicit", 2.5e-4)]
+    closed = q0[el] + 0.05 * (1 + w * r.t + 0.5 * (w * r.t) ** 2) * np.exp(-w * r.t)
+    moved = 0.05 - (closed[-1] - q0[el])
+    assert moved > 5e-3
+    assert np.abs(r.q[:, el] - closed).max() < 0.01 * moved
+    dq = {k: np.abs(x.q - ref.q).max() for k, x in runs.items() if k[0] == "implicit"}
+    assert dq[("implicit", 2.5e-4)] < 0.03 * 0.05
+    assert dq[("implicit", 1e-4)] < dq[("implicit", 2.5e-4)]
+    # the muscles did it: stimulation inside (0, 1), the contacts carry the weight
+    assert 0.0 < r.stimulation.max() < 1.0
+    assert r.contact_force[:, :, 2].sum(axis=1).mean() == pytest.approx(77.7 * 9.81, rel=0.01)
+
+
 def test_settled_with_loaded_discs_is_static(full_body):
     """settled_on_ground(passive=True): the passive translations, the contacts and gravity balance,
     so the body with every rotation held starts and stays at rest (the rigid settle does not:

@@ -90,3 +90,46 @@ def test_full_body_hybrid(full_body):
     mi = cm.hybrid_dynamics(q - h * v, v - h * a, a - h * da, tau - h * dt, free)
     np.testing.assert_allclose(d[1], (p[1] - mi[1]) / (2 * h), rtol=1e-5, atol=1e-5 * np.abs(d[1]).max())
     np.testing.assert_allclose(d[0], (p[0] - mi[0]) / (2 * h), rtol=1e-5, atol=1e-5 * np.abs(d[0]).max())
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_rate_against_forward_mode_of_the_hybrid_dynamics(compiled_small, name):
+    """The compiled rate (hd_rate: the RNEA's forward mode at the hybrid dynamics' accelerations,
+    then one hybrid solve without velocities or gravity) against the forward mode of the whole
+    hybrid dynamics graph, what the library compiled before (CasADi's jtimes, evaluated here),
+    to 1e-10; along the flow and along a random tangent."""
+    import casadi as ca
+
+    from hbe_sym.backend import get_backend
+
+    cm = compiled_small[name]
+    m = cm.model
+    n, nb = m.nv, m.nbody
+    rng, q, v, a, fext = _state(m, 5)
+    free = rng.integers(0, 2, n).astype(float)
+    free[0] = 1.0
+    t_in = rng.normal(size=n)
+    # the forward mode of the whole graph, symbolically
+    sym = {k: ca.SX.sym(k, size) for k, size in (("q", n), ("v", n), ("a", n), ("t", n), ("f", 6 * nb),
+                                                  ("dq", n), ("dv", n), ("da", n), ("dt", n), ("df", 6 * nb))}
+    lst = lambda x: [x[i] for i in range(x.numel())]  # noqa: E731
+    fe = [lst(sym["f"])[6 * i: 6 * i + 6] for i in range(nb)]
+    a_hd, t_hd = derive.hybrid_dynamics(m, lst(sym["q"]), lst(sym["v"]), lst(sym["a"]), lst(sym["t"]), list(free),
+                                        list(cm.params), bk=get_backend("casadi"), f_ext=fe)
+    out = ca.vertcat(*a_hd, *t_hd)
+    x = ca.vertcat(sym["q"], sym["v"], sym["a"], sym["t"], sym["f"])
+    dx = ca.vertcat(sym["dq"], sym["dv"], sym["da"], sym["dt"], sym["df"])
+    old = ca.Function("hd_dot", [x, dx], [ca.jtimes(out, x, dx)])
+    a_out, _ = cm.hybrid_dynamics(q, v, a, t_in, free, fext)
+    for along_flow in (True, False):
+        dq, dv = (v, a_out) if along_flow else (rng.normal(size=n), rng.normal(size=n))
+        da, dt = rng.normal(size=n), rng.normal(size=n)
+        dfe = rng.normal(size=(nb, 6))
+        ref = np.array(old(np.concatenate([q, v, a, t_in, fext.ravel()]),
+                           np.concatenate([dq, dv, da, dt, dfe.ravel()]))).ravel()
+        da_c, dt_c = cm.hybrid_dynamics_derivative(q, v, a, t_in, free, dq, dv, da, dt, fext, dfe)
+        # non-trivial: both parts of the derivative are not zero
+        assert np.abs(ref[:n]).max() > 1e-3 and np.abs(ref[n:]).max() > 1e-3
+        scale = np.abs(ref).max()
+        np.testing.assert_allclose(da_c, ref[:n], rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(dt_c, ref[n:], rtol=0, atol=1e-10 * scale)

@@ -186,3 +186,54 @@ def test_muscle_tracking_cost(benchmark, full_body):
              "hybrid_dynamics_derivative": best_time(lambda: cm.hybrid_dynamics_derivative(q, q, q, q, free, q, q, q, q))}
     check_targets(benchmark, times, {"step_plain": 5.0, "step_torque_tracking": None, "forward_dynamics": None,
                                      "hybrid_dynamics": None, "hybrid_dynamics_derivative": None})
+
+
+def _slow_squat(cm, q0, idx, depth=0.15):
+    """The squat's first keyframe (hbe_sym/data/motions/squat.toml: hips, knees, ankles and the
+    lumbar levels) at ``depth`` of its angles, reached in 1 s from the settled stance and held:
+    a slow posture change on the ground."""
+    from hbe_sym.body.tomlio import read_toml
+    from hbe_sym.control import Reference
+    from hbe_sym.control.motions import MOTIONS_DIR, keyframe_path
+
+    m = cm.model
+    key = read_toml(MOTIONS_DIR / "squat.toml")["key"][1]["q"]
+    q1 = q0.copy()
+    for name, val in key.items():
+        q1[m.coordinate_id(name)] += depth * val
+    t = np.linspace(0.0, 1.0, 201)
+    return Reference(t, keyframe_path([0.0, 1.0], np.array([q0, q1]), t)[:, idx], at_rest=True)
+
+
+@pytest.mark.benchmark(group="real_time_factor")
+def test_muscle_tracking_real_time(benchmark, full_body):
+    """1 s of the full body on the ground tracking a slow posture change (a shallow squat)
+    through the muscles of all 132 joint rotations (relative degree 3), the 132 translations
+    passive (discs, laxities), the root free: the implicit step at 0.25 ms with its discrete
+    muscle-driven law (issue 10 §3 asked for ≤ 1 s of wall time per simulated second on one
+    core; it was about 80 s with rk4 at 0.02 ms). Stored: the wall time per simulated second and
+    the ratio of the step to the uncontrolled step (the same body and ground, implicit, same dt)
+    timed in the same run; no timed assertion."""
+    from hbe_sym.control import Tracking
+    from hbe_sym.sim import settled_on_ground
+
+    cm, m = full_body, full_body.model
+    q0 = settled_on_ground(cm, passive=True)
+    idx = Tracking("rotations", None).indices(m)
+    tr = Tracking.critically_damped("rotations", _slow_squat(cm, q0, idx), omega=10.0, muscles=True)
+    dt = 2.5e-4
+    sim = Simulator(cm, integrator="implicit", dt=dt)
+    res = benchmark.pedantic(lambda: sim.run(1.0, q0=q0, record_every=1e-2, tracking=tr, activation0=0.02),
+                             rounds=1, iterations=1)
+    assert res.t[-1] == pytest.approx(1.0)
+    # it tracked: the knees bent as commanded, within a tenth of the motion
+    knee = m.coordinate_id("knee_l_ry")
+    assert res.q[-1, knee] - q0[knee] == pytest.approx(0.18, rel=0.1)
+    if benchmark.disabled:
+        return
+    steps = 200
+    plain = min(_per_step(sim, steps, dt, q0=q0, stimulation=0.02) for _ in range(3))
+    ours = res.info["wall_time"] / res.info["steps"]
+    benchmark.extra_info.update(dt=dt, wall_s_per_simulated_s=round(res.info["wall_time"], 4),
+                                steps=res.info["steps"])
+    check_targets(benchmark, {"ours": ours, "step_plain": plain}, {"step_plain": None})
