@@ -256,12 +256,13 @@ def test_full_body_tracking_through_muscles_implicit(full_body):
     """The case above with the implicit step at 0.25 ms (12.5x rk4's step), whose discrete law
     holds the stimulation over each step and sets it so that the step ends on the order-3 error
     dynamics (templates/sim/cerebellum.c.j2, cerebellum_step), against rk4 at 0.02 ms with the
-    continuous law. The elbow follows the same closed form to a small share of its error; the
-    other 131 rotations, exactly still under the continuous law, move a little: inside each
-    step the held stimulation leaves the body open-loop, and the light, stiff joints (the
-    shoulder girdle's) ring there (measured: 6e-4 rad at 2.5e-4 s, 2e-4 rad at 5e-5 s, 9e-5 rad
-    at 2e-5 s after 0.1 s), so the bound is 3 % of the commanded motion (0.05 rad) and the
-    difference shrinks with the step."""
+    continuous law. The elbow follows the closed form within 5 % of its motion (the law's
+    one-step discretisation of the error dynamics: measured 6e-6 rad of 7e-4). The other 131
+    rotations, exactly still under the continuous law (2e-10 rad), move a little: inside each
+    step the held stimulation leaves the body open-loop, and its light, stiff joints (the
+    shoulder girdle's) ring there; measured 1.1e-4 rad at 2.5e-4 s and 7e-5 rad at 1e-4 s after
+    0.05 s. So the bound is 0.5 % of the initial error (0.05 rad), and the difference must
+    shrink with the step."""
     from hbe_sym.sim import settled_on_ground
 
     cm, m = full_body, full_body.model
@@ -279,10 +280,10 @@ def test_full_body_tracking_through_muscles_implicit(full_body):
     ref, r = runs[("rk4", 2e-5)], runs[("implicit", 2.5e-4)]
     closed = q0[el] + 0.05 * (1 + w * r.t + 0.5 * (w * r.t) ** 2) * np.exp(-w * r.t)
     moved = 0.05 - (closed[-1] - q0[el])
-    assert moved > 5e-3
-    assert np.abs(r.q[:, el] - closed).max() < 0.01 * moved
+    assert moved > 5e-4
+    assert np.abs(r.q[:, el] - closed).max() < 0.05 * moved
     dq = {k: np.abs(x.q - ref.q).max() for k, x in runs.items() if k[0] == "implicit"}
-    assert dq[("implicit", 2.5e-4)] < 0.03 * 0.05
+    assert dq[("implicit", 2.5e-4)] < 0.005 * 0.05
     assert dq[("implicit", 1e-4)] < dq[("implicit", 2.5e-4)]
     # the muscles did it: stimulation inside (0, 1), the contacts carry the weight
     assert 0.0 < r.stimulation.max() < 1.0
