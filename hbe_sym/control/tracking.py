@@ -93,7 +93,10 @@ class Tracking:
     limited to [0, 1] and the muscles to their force–velocity curve, so tracking is only as
     good as the muscles are strong and fast. Tracked translations and root coordinates (no
     muscles) are driven by generalized forces, with the gains ``force_gains`` = (c₀, c₁).
-    Both polynomials must be Hurwitz.
+    Both polynomials must be Hurwitz. With explicit integrators the law is evaluated at every
+    stage (exact decoupling); with ``integrator="implicit"`` it is discrete: the stimulation is
+    held over each step and set so that the step ends on the error dynamics' next acceleration
+    (``templates/sim/cerebellum.c.j2``, ``cerebellum_step``).
     """
 
     coordinates: Any
