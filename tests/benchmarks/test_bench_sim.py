@@ -213,7 +213,7 @@ def test_muscle_tracking_real_time(benchmark, full_body):
     muscle-driven law (issue 10 §3 asked for ≤ 1 s of wall time per simulated second on one
     core; it was about 80 s with rk4 at 0.02 ms). Stored: the wall time per simulated second and
     the ratio of the step to the uncontrolled step (the same body and ground, implicit, same dt)
-    timed in the same run; no timed assertion."""
+    timed in the same run (each the best of 3 runs of 200 steps); no timed assertion."""
     from hbe_sym.control import Tracking
     from hbe_sym.sim import settled_on_ground
 
@@ -231,9 +231,10 @@ def test_muscle_tracking_real_time(benchmark, full_body):
     assert res.q[-1, knee] - q0[knee] == pytest.approx(0.18, rel=0.1)
     if benchmark.disabled:
         return
+    # per step, best of 3 runs of 200 steps each (the same start), tracking and uncontrolled
     steps = 200
     plain = min(_per_step(sim, steps, dt, q0=q0, stimulation=0.02) for _ in range(3))
-    ours = res.info["wall_time"] / res.info["steps"]
+    ours = min(_per_step(sim, steps, dt, q0=q0, tracking=tr, activation0=0.02) for _ in range(3))
     benchmark.extra_info.update(dt=dt, wall_s_per_simulated_s=round(res.info["wall_time"], 4),
                                 steps=res.info["steps"])
     check_targets(benchmark, {"ours": ours, "step_plain": plain}, {"step_plain": None})
