@@ -93,7 +93,10 @@ class Tracking:
     limited to [0, 1] and the muscles to their force–velocity curve, so tracking is only as
     good as the muscles are strong and fast. Tracked translations and root coordinates (no
     muscles) are driven by generalized forces, with the gains ``force_gains`` = (c₀, c₁).
-    Both polynomials must be Hurwitz.
+    Both polynomials must be Hurwitz. With explicit integrators the law is evaluated at every
+    stage (exact decoupling); with ``integrator="implicit"`` it is discrete: the stimulation is
+    held over each step and set so that the step ends on the error dynamics' next acceleration
+    (``templates/sim/cerebellum.c.j2``, ``cerebellum_step``).
 
     ``allocation``: what the muscle-driven outputs do when a demand exceeds their muscles (a
     stimulation beyond [0, 1]). ``"bounded"`` (the default): the torque rates that the outputs'
@@ -103,6 +106,9 @@ class Tracking:
     evaluation of the law, warm-started from the last one's active set); while every demand is
     feasible it is not solved and the law is the exact linearisation's, bit for bit.
     ``"clip"``: each output's stimulation clipped on its own (the others assume its demand met).
+    The implicit step's discrete law (``cerebellum_step``) clips per output (its pair's
+    ``allocate_pair``) whatever ``allocation`` says: the bounded solve is the explicit
+    integrators' for now.
     ``Result.saturated`` records which outputs were saturated, ``Result.saturated_share()`` the
     share over the run.
 
