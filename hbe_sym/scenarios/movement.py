@@ -189,7 +189,8 @@ def movement_report(cm, res, reference: Reference | None = None, ground_height: 
     below the ground); ``peak_grf_bw`` (the largest vertical ground force in body weights),
     ``airborne_s`` (s with less than 2 % of the weight on the ground); ``strength_use_max`` (the
     largest controller torque over the subject's strength that way, and
-    ``strength_use_joint``, for a torque-driven run); with a ``reference``: ``efficiency`` (the
+    ``strength_use_joint``, for a torque-driven run); ``saturated_share`` (for a muscle-driven
+    run: :meth:`Result.saturated_share`); with a ``reference``: ``efficiency`` (the
     joint-space tracking efficiency, per cent) and ``efficiency_world`` (per cent: 100 (1 −
     ‖X − X_R‖ / ‖X_R − X_R(0)‖) over every body's centre of mass in the world, X_R the reference
     pose with its stance foot planted where it started, on the records where the body is on the
@@ -257,6 +258,9 @@ def movement_report(cm, res, reference: Reference | None = None, ground_height: 
     rep["com_margin"] = margins
     use, where = _strength_use(cm, res.slice(None, float(res.t[max(end, 1) - 1])) if end < T else res)
     rep["strength_use_max"], rep["strength_use_joint"] = use, where
+    # muscle-driven tracking: the share of (record, output) pairs whose demand exceeded the muscles
+    if 3 in (res.info.get("tracked_levels") or []):
+        rep["saturated_share"] = res.saturated_share()
     if reference is not None and res.tracked_names:
         rep["efficiency"] = float(tracking_efficiency(res, reference))
         rep["efficiency_world"] = _world_efficiency(cm, res, reference, q, com_b, airborne, sites)
