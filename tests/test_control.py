@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import hbe_sym
 from hbe_sym.control import FuzzyController, Reference, SpinalReflexes, Tracking, default_fam, mamdani
 from hbe_sym.sim import Environment, Simulator
 
@@ -218,6 +217,22 @@ def test_controller_errors(compiled_small):
                                                      fuzzy=FuzzyController(["pivot_rx"], fam=np.zeros((3, 3))))
 
 
+def _elbow_off_its_posture(cm, w: float = 10.0):
+    # the settled standing posture held through all its rotations' muscles (critically damped at
+    # w), one elbow started 0.05 rad off it: (q0, tracked indices, tracking, q start, elbow, w)
+    from hbe_sym.sim import settled_on_ground
+
+    m = cm.model
+    q0 = settled_on_ground(cm, passive=True)
+    idx = Tracking("rotations", None).indices(m)
+    t = np.linspace(0, 1, 11)
+    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=w, muscles=True)
+    qs = q0.copy()
+    el = m.coordinate_id("elbow_r_ry")
+    qs[el] += 0.05
+    return q0, idx, tr, qs, el, w
+
+
 def test_full_body_tracking_through_muscles(full_body):
     """All 132 joint rotations driven through their 264 muscles (relative degree 3), the 132
     joint translations left to the passive discs and laxities, the root free, standing on the
@@ -226,18 +241,9 @@ def test_full_body_tracking_through_muscles(full_body):
     (d/dt + ω)³-closed-form, e = e₀ (1 + ωt + ½ ω² t²) e^{−ωt}, and every other rotation stays
     on its reference; the muscles start holding the posture (settled activation) and the
     passive translations start loaded (settled_on_ground(passive=True))."""
-    from hbe_sym.sim import settled_on_ground
-
     cm, m = full_body, full_body.model
-    q0 = settled_on_ground(cm, passive=True)
-    idx = Tracking("rotations", None).indices(m)
+    q0, idx, tr, qs, el, w = _elbow_off_its_posture(cm)
     assert len(idx) == 132 and all(m.coordinate_names[i][-2] == "r" for i in idx)
-    t = np.linspace(0, 1, 11)
-    w = 10.0
-    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=w, muscles=True)
-    qs = q0.copy()
-    el = m.coordinate_id("elbow_r_ry")
-    qs[el] += 0.05
     # explicit steps resolve the passive discs (damping rates up to 2e4 1/s)
     r = Simulator(full_body, integrator="rk4", dt=2e-5).run(0.05, q0=qs, record_every=1e-3, tracking=tr,
                                                              activation0=0.02)
@@ -263,17 +269,8 @@ def test_full_body_tracking_through_muscles_implicit(full_body):
     shoulder girdle's) ring there; measured 1.1e-4 rad at 2.5e-4 s and 7e-5 rad at 1e-4 s after
     0.05 s. So the bound is 0.5 % of the initial error (0.05 rad), and the difference must
     shrink with the step."""
-    from hbe_sym.sim import settled_on_ground
-
-    cm, m = full_body, full_body.model
-    q0 = settled_on_ground(cm, passive=True)
-    idx = Tracking("rotations", None).indices(m)
-    t = np.linspace(0, 1, 11)
-    w = 10.0
-    tr = Tracking.critically_damped("rotations", Reference(t, np.tile(q0[idx], (len(t), 1))), omega=w, muscles=True)
-    qs = q0.copy()
-    el = m.coordinate_id("elbow_r_ry")
-    qs[el] += 0.05
+    cm = full_body
+    q0, idx, tr, qs, el, w = _elbow_off_its_posture(cm)
     runs = {(name, dt): Simulator(cm, integrator=name, dt=dt).run(0.05, q0=qs, record_every=5e-3, tracking=tr,
                                                                    activation0=0.02)
             for name, dt in (("rk4", 2e-5), ("implicit", 2.5e-4), ("implicit", 1e-4))}
