@@ -28,7 +28,7 @@ Eq(c_z*g*m*sin(phi) + phiddot*(I_xx + c_z**2*m), tau_phi)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 

@@ -9,7 +9,7 @@ import hbe_sym
 from hbe_sym import derive
 from hbe_sym.body import examples
 from hbe_sym.codegen import BuildError, build_library
-from hbe_sym.codegen.build import DEFAULT_FLAGS, build_key
+from hbe_sym.codegen.build import build_key
 
 from conftest import SMALL_MODELS, random_state, rk4
 

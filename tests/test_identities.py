@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from _helpers import arr, close, models
-from hbe_sym.body import examples as ex
 from hbe_sym.derive import (aba, crba, hamiltonian, kinetic_energy, momentum, potential_energy,
                             rnea)
 

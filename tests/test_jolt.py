@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 import hbe_sym
-from hbe_sym.body.examples import EXAMPLES
 from hbe_sym.body.model import BodySpec, Model
 from hbe_sym.sim import ContactPlane, Environment, Simulator
 

@@ -23,8 +23,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import hbe_sym
-from hbe_sym.body import examples as ex
 from hbe_sym.body.model import rot_xyz
 from hbe_sym.io import to_mjcf, to_urdf
 from hbe_sym.sim.environment import ContactPlane, Environment

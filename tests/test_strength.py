@@ -10,8 +10,6 @@ velocity term as a Hill hyperbola; bad rows of the data file."""
 
 from __future__ import annotations
 
-import math
-import shutil
 
 import numpy as np
 import pytest

@@ -15,11 +15,10 @@ import re
 import numpy as np
 import pytest
 
-import hbe_sym
 from hbe_sym import cli
 from hbe_sym.body.charts import rotation
 from hbe_sym.body.subject import Subject
-from hbe_sym.sim import Environment, Result, Simulator
+from hbe_sym.sim import Environment, Simulator
 from hbe_sym.sim.environment import contact_sites
 from hbe_sym.viewer import ViewerError, body_placements, segments, write_view
 from hbe_sym.viewer.scene import _joint_rotation, _record_sequences

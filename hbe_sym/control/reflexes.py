@@ -8,7 +8,7 @@ compiled simulator (:mod:`hbe_sym.sim.layout`, ``RFX``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
