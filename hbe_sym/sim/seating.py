@@ -55,11 +55,11 @@ class _Static:
             o = o + env.frame_state(pl.frame, t)[0]
             self.plane_names.append(pl.name)
             for pn in (self.names if pl.points is None else pl.points):
-                rows.append((index[pn], k, *o, *n, *u, *np.cross(n, u), ha, hb, depth, pl.stiffness, pl.exponent))
-        R = np.array(rows, float).reshape(-1, 19)
+                rows.append((index[pn], k, *o, *n, *u, *np.cross(n, u), ha, hb, depth))
+        R = np.array(rows, float).reshape(-1, 17)
         self.pair_pt, self.pair_pl = R[:, 0].astype(int), R[:, 1].astype(int)
         self.o, self.n, self.u, self.w = R[:, 2:5], R[:, 5:8], R[:, 8:11], R[:, 11:14]
-        self.ha, self.hb, self.depth, self.k, self.e = (R[:, c] for c in range(14, 19))
+        self.ha, self.hb, self.depth = (R[:, c] for c in range(14, 17))
         self.belts = []
         for b in env.belts:
             path = b.nodes()
